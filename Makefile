@@ -1,0 +1,41 @@
+# pickarm: the two commands a new user needs are `make run` and `make test`.
+# Every target creates the virtual environment first when it is missing.
+PYTHON ?= python3.11
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: run test reproduce figures st xml bench clean venv
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt -e '.[test]'
+	touch $(STAMP)
+
+## The main job on the shipped default configuration: plan, ST, simulation, figures.
+run: $(STAMP)
+	$(BIN)/pickarm run
+
+## The test suite (matiec tests skip with a reason when iec2c is not found).
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+reproduce: $(STAMP)
+	$(BIN)/pickarm reproduce
+
+figures: $(STAMP)
+	$(BIN)/pickarm figures --out build/figures
+
+st: $(STAMP)
+	$(BIN)/pickarm st
+
+xml: $(STAMP)
+	$(BIN)/pickarm xml --out build/pickarm.xml
+
+bench: $(STAMP)
+	$(BIN)/python bench/run.py
+
+clean:
+	rm -rf build .pytest_cache
