@@ -1,0 +1,61 @@
+"""The ``pickarm`` command: one front for planning, code generation and simulation.
+
+Each sub-command lives in the module of its stage and registers itself through
+``register(subparsers)``; this module only assembles them and turns a
+:class:`~codegen.errors.PickarmError` into one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from codegen.errors import PickarmError
+
+#: Modules that contribute sub-commands, in the order of the data flow.
+COMMAND_MODULES = (
+    "codegen.plan_cli",      # plan, reproduce, figures
+    "codegen.st_cli",        # st, diff, xml
+    "runner.simulate_cli",   # simulate, run
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, like every other error
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="pickarm", description=__doc__.splitlines()[0])
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subparsers.required = True
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue  # a stage not built yet contributes nothing
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        status = args.func(args)
+    except PickarmError as exc:
+        print(f"pickarm: error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        print("pickarm: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+    return int(status or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
