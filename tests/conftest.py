@@ -1,0 +1,26 @@
+"""Shared fixtures. Tests that need matiec take the ``matiec`` fixture and skip,
+with the reason printed in pytest's summary (-ra), when it is absent."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from runner.toolchain import find_matiec, matiec_absent_reason
+
+REPO = Path(__file__).resolve().parent.parent
+SHARED = REPO.parent / "shared"
+
+
+@pytest.fixture(scope="session")
+def matiec():
+    reason = matiec_absent_reason()
+    if reason:
+        pytest.skip(reason)
+    return find_matiec()
+
+
+@pytest.fixture(scope="session")
+def repo() -> Path:
+    return REPO
