@@ -1,0 +1,171 @@
+"""``pickarm plan``: the printed table, the JSON, and every bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from runner.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    status = main(["plan", *argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_table_for_both_trajectories(capsys):
+    status, out, err = run(capsys)
+    assert status == 0 and err == ""
+    assert "trajectory 1:" in out and "trajectory 2:" in out
+    lines = out.splitlines()
+    totals = [line.split() for line in lines if line.startswith("total")]
+    assert totals == [["total", "2300", "0"], ["total", "4220", "0"]]
+    rows = [line for line in lines if line[:4].strip().isdigit()]
+    assert len(rows) == 20
+    assert "rectangular 3.43" in out
+
+
+def test_paper_method_prints_fractional_pulses(capsys):
+    status, out, _ = run(capsys, "--method", "paper")
+    assert status == 0
+    assert "2315.8" in out and "method paper" in out
+
+
+def test_sections_option(capsys):
+    status, out, _ = run(capsys, "--sections", "4", "--json")
+    assert status == 0
+    d = json.loads(out)
+    assert len(d["sections"]) == 4 and len(d["trajectory2"]["sections"]) == 4
+    assert d["totals"] == {"x_pulses": 2300, "y_pulses": 0}
+
+
+def test_json_keys(capsys):
+    status, out, _ = run(capsys, "--json")
+    assert status == 0
+    d = json.loads(out)
+    for key in ("circle", "interpolation", "path_poly", "x_profile", "sections", "totals",
+                "timing", "trajectory2"):
+        assert key in d
+    assert set(d["circle"]) >= {"center", "radius", "central_angle_deg"}
+    assert d["circle"]["central_angle_deg"] == pytest.approx(39.46323, abs=1e-5)
+    assert len(d["interpolation"]) == 13 and len(d["interpolation"][0]) == 2
+    assert d["path_poly"][0] == pytest.approx(-27.6595, rel=1e-3)     # highest order first
+    assert set(d["x_profile"]) >= {"accel_s", "cruise_s", "total_s"}
+    section_keys = {"t_start_s", "t_end_s", "x_freq_hz", "x_pulses", "x_dir",
+                    "y_freq_hz", "y_pulses", "y_dir"}
+    assert all(section_keys <= set(s) for s in d["sections"])
+    assert all(isinstance(s["x_pulses"], int) for s in d["sections"])
+    assert set(d["timing"]) >= {"rectangular_s", "planned_s", "saving_per_cycle_s",
+                                "start_stops_rectangular", "start_stops_planned"}
+    assert d["trajectory2"]["totals"]["x_pulses"] == 4220
+    assert set(d["trajectory2"]) >= {"circle", "sections", "totals", "timing"}
+
+
+def test_paper_json_has_float_pulses(capsys):
+    _, out, _ = run(capsys, "--json", "--method", "paper")
+    d = json.loads(out)
+    assert all(isinstance(s["x_pulses"], float) for s in d["sections"])
+    assert d["totals"]["x_pulses"] == pytest.approx(2315.8, abs=0.1)
+
+
+def test_output_is_byte_identical(capsys):
+    assert run(capsys, "--json") == run(capsys, "--json")
+
+
+def write(tmp_path: Path, text: str) -> str:
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+BAD_FILES = {
+    "collinear": ("[geometry]\narc_rise_m = 0.0\n", "collinear"),
+    "apex below": ("[geometry]\narc_rise_m = -0.01\n", "not above the chord"),
+    "start-stop not below max": ("[motion]\nstart_stop_speed_rpm = 700.0\n", "start_stop_speed_rpm"),
+    "zero": ("[drive]\nlead_m = 0.0\n", "drive.lead_m"),
+    "negative": ("[motion]\nmax_accel_m_s2 = -0.1\n", "motion.max_accel_m_s2"),
+    "nan": ("[geometry]\ndrop1_x_m = nan\n", "geometry.drop1_x_m"),
+    "infinite": ("[plc]\nmax_pulse_hz = inf\n", "plc.max_pulse_hz"),
+    "no sections": ("[planning]\nsections = 0\n", "planning.sections"),
+    "frequency above the pulse output": ("[plc]\nmax_pulse_hz = 1000.0\n", "plc.max_pulse_hz"),
+    "typo": ("[motion]\nmax_sped_rpm = 600.0\n", "motion.max_sped_rpm"),
+    "wrong type": ("[planning]\nsections = \"ten\"\n", "planning.sections"),
+    "malformed": ("[planning\nsections = 10\n", "not valid TOML"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_FILES))
+def test_bad_config_files(capsys, tmp_path, case):
+    text, fragment = BAD_FILES[case]
+    path = write(tmp_path, text)
+    before = sorted(os.listdir(tmp_path))
+    status, out, err = run(capsys, "--config", path)
+    assert status == 2
+    assert out == ""
+    assert err.startswith("pickarm: error: ") and err.count("\n") == 1
+    assert fragment in err
+    assert "Traceback" not in err
+    assert sorted(os.listdir(tmp_path)) == before          # nothing written
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--sections", "0"], "planning.sections"),
+    (["--sections", "-3"], "planning.sections"),
+    (["--config", "/nonexistent/pickarm.toml"], "cannot read"),
+])
+def test_bad_values_on_the_command_line(capsys, argv, fragment):
+    status, out, err = run(capsys, *argv)
+    assert status == 2 and out == ""
+    assert err.startswith("pickarm: error: ") and err.count("\n") == 1
+    assert fragment in err
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--sections", "many"], "invalid int value"),
+    (["--method", "guess"], "invalid choice"),
+])
+def test_malformed_options(capsys, argv, fragment):
+    with pytest.raises(SystemExit) as exit_:
+        main(["plan", *argv])
+    assert exit_.value.code == 2
+    _, err = capsys.readouterr()
+    assert fragment in err and err.count("\n") == 1 and "error:" in err
+
+
+def test_plan_writes_nothing(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert run(capsys)[0] == 0 and run(capsys, "--json")[0] == 0
+    assert list(tmp_path.iterdir()) == []
+
+
+def _pickarm() -> list[str]:
+    script = REPO / ".venv" / "bin" / "pickarm"
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-m", "runner.cli"]
+
+
+def test_subprocess_bad_input_has_no_traceback(tmp_path):
+    path = write(tmp_path, "[geometry]\narc_rise_m = -0.01\n")
+    proc = subprocess.run([*_pickarm(), "plan", "--config", path], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    assert proc.stderr.startswith("pickarm: error: ") and proc.stderr.count("\n") == 1
+    assert "Traceback" not in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_subprocess_plan_succeeds():
+    proc = subprocess.run([*_pickarm(), "plan", "--json"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["totals"]["x_pulses"] == 2300
