@@ -9,30 +9,52 @@ from pathlib import Path
 from .errors import PickarmError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _publish_mode(tmp: str) -> None:
+    """mkstemp creates 0600 files; give the result the mode a plain open() would."""
+    os.chmod(tmp, 0o666 & ~_umask())
+
+
+def _stage(path: Path, data: str | bytes) -> str:
+    """Write ``data`` to a temporary sibling of ``path``; return its name.
+
+    On failure nothing is left behind and the OSError propagates.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        if isinstance(data, bytes):
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+        else:
+            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+                fh.write(data)
+        _publish_mode(tmp)
+    except BaseException:
+        _discard(tmp)
+        raise
+    return tmp
+
+
+def _discard(tmp: str) -> None:
+    try:
+        os.unlink(tmp)
+    except OSError:
+        pass
+
+
 def write_atomic(path: str | os.PathLike, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file in the same directory.
 
     Raises :class:`PickarmError` (one line) when the directory cannot be
     created or written; no partial file is left behind.
     """
-    path = Path(path)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as exc:
-        raise PickarmError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": "\n"})) as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise PickarmError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
+    return write_all_atomic({Path(path): data})[0]
 
 
 def write_all_atomic(files: dict[Path, str | bytes]) -> list[Path]:
@@ -42,22 +64,14 @@ def write_all_atomic(files: dict[Path, str | bytes]) -> list[Path]:
     written are they renamed into place.
     """
     staged: list[tuple[str, Path]] = []
-    try:
-        for path, data in files.items():
-            path = Path(path)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-            mode = "wb" if isinstance(data, bytes) else "w"
-            with os.fdopen(fd, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": "\n"})) as fh:
-                fh.write(data)
-            staged.append((tmp, path))
-    except OSError as exc:
-        for tmp, _ in staged:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-        raise PickarmError(f"cannot write {path}: {exc.strerror or exc}") from None
+    for path, data in files.items():
+        path = Path(path)
+        try:
+            staged.append((_stage(path, data), path))
+        except OSError as exc:
+            for tmp, _ in staged:
+                _discard(tmp)
+            raise PickarmError(f"cannot write {path}: {exc.strerror or exc}") from None
     for tmp, path in staged:
         os.replace(tmp, path)
     return [p for _, p in staged]
