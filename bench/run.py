@@ -1,0 +1,30 @@
+"""Run every benchmark of bench/ in turn (``make bench``).
+
+Each benchmark prints its own Markdown table and rewrites its own section of
+docs/benchmarks.md; this script only runs them in one process tree, so their
+figures come from one run on one machine state.
+"""
+
+from __future__ import annotations
+
+import runpy
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+BENCHES = ("plan_bench.py", "sim_bench.py")
+
+
+def main() -> int:
+    for name in BENCHES:
+        path = HERE / name
+        if not path.exists():
+            print(f"bench: {name} not present, skipped", file=sys.stderr)
+            continue
+        print(f"== {name}", flush=True)
+        runpy.run_path(str(path), run_name="__main__")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

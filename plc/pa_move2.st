@@ -1,0 +1,163 @@
+(* pickarm: a coordinated two-axis move.  Both axes start in the same scan
+   and the move is Done when both have counted their last pulse; between
+   start and stop each axis plays its own sections by count, which keeps them
+   together because both tables share the section boundaries.
+   Interface and ErrorID codes: plc/README.md. *)
+
+(* TRUE when both axis tables of a move are usable: 1..255 sections, the same
+   number on both axes. *)
+FUNCTION PA_MoveTablesOk : BOOL
+VAR_IN_OUT
+    X : PA_AXIS_TABLE;
+    Y : PA_AXIS_TABLE;
+END_VAR
+PA_MoveTablesOk := X.Sections >= 1 AND X.Sections <= 255 AND X.Sections = Y.Sections;
+END_FUNCTION
+
+FUNCTION_BLOCK PA_Move2
+VAR_INPUT
+    Execute  : BOOL;    (* rising edge: latch the tables and Reverse, start both axes *)
+    Reverse  : BOOL;    (* play the move backwards (the return arcs) *)
+    Abort    : BOOL;    (* TRUE: both outputs off in this scan, a running move ends CommandAborted *)
+    Reset    : BOOL;    (* rising edge: clear a latched fault (only while not Busy) *)
+    ScanUs   : UDINT;   (* task interval, microseconds *)
+    XCount   : UDINT;   (* X pulse output: pulses since Enable rose *)
+    XRunning : BOOL;
+    YCount   : UDINT;
+    YRunning : BOOL;
+END_VAR
+VAR_IN_OUT
+    X : PA_AXIS_TABLE;
+    Y : PA_AXIS_TABLE;
+END_VAR
+VAR_OUTPUT
+    Done           : BOOL;
+    Busy           : BOOL;
+    Active         : BOOL;
+    CommandAborted : BOOL;
+    Error          : BOOL;   (* latched until a Reset edge *)
+    ErrorID        : WORD;
+    SectionNo      : INT;    (* furthest play position of the two axes, 0 when not Busy *)
+    XEnable        : BOOL;
+    XFreq          : REAL;
+    XDir           : BOOL;
+    XPreset        : UDINT;
+    XNextFreq      : REAL;
+    XNextDir       : BOOL;
+    XNextCount     : UDINT;
+    XNextValid     : BOOL;
+    YEnable        : BOOL;
+    YFreq          : REAL;
+    YDir           : BOOL;
+    YPreset        : UDINT;
+    YNextFreq      : REAL;
+    YNextDir       : BOOL;
+    YNextCount     : UDINT;
+    YNextValid     : BOOL;
+END_VAR
+VAR CONSTANT
+    AXIS_X       : WORD := 16#0100;  (* ORed into an X axis ErrorID *)
+    AXIS_Y       : WORD := 16#0200;  (* ORed into a Y axis ErrorID *)
+    ERR_SECTIONS : WORD := 16#0301;  (* the axis tables disagree on the section count *)
+END_VAR
+VAR
+    AxisX     : PA_AxisPto;
+    AxisY     : PA_AxisPto;
+    Run       : BOOL;   (* Execute of both axes: high while the move is Busy *)
+    Rev       : BOOL;
+    Stopping  : BOOL;   (* abort both axes until neither is Busy *)
+    ExecEdge  : R_TRIG;
+    ResetEdge : R_TRIG;
+END_VAR
+
+ExecEdge(CLK := Execute);
+ResetEdge(CLK := Reset);
+IF NOT Execute THEN
+    Done := FALSE;
+    CommandAborted := FALSE;
+END_IF;
+IF ResetEdge.Q AND NOT Busy THEN
+    Error := FALSE;
+    ErrorID := 16#0000;
+END_IF;
+
+IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
+    Done := FALSE;
+    CommandAborted := FALSE;
+    IF X.Sections <> Y.Sections THEN
+        Error := TRUE;
+        ErrorID := ERR_SECTIONS;
+    ELSIF Abort THEN
+        CommandAborted := TRUE;
+    ELSE
+        Busy := TRUE;
+        Run := TRUE;
+        Rev := Reverse;
+    END_IF;
+END_IF;
+
+AxisX(Execute := Run, Reverse := Rev, Abort := Abort OR Stopping, Reset := Reset,
+      ScanUs := ScanUs, Count := XCount, Running := XRunning, Table := X);
+AxisY(Execute := Run, Reverse := Rev, Abort := Abort OR Stopping, Reset := Reset,
+      ScanUs := ScanUs, Count := YCount, Running := YRunning, Table := Y);
+
+IF Busy THEN
+    IF AxisX.Error THEN
+        Busy := FALSE;
+        Error := TRUE;
+        ErrorID := AxisX.ErrorID OR AXIS_X;
+        Stopping := TRUE;
+    ELSIF AxisY.Error THEN
+        Busy := FALSE;
+        Error := TRUE;
+        ErrorID := AxisY.ErrorID OR AXIS_Y;
+        Stopping := TRUE;
+    ELSIF AxisX.CommandAborted OR AxisY.CommandAborted THEN
+        Busy := FALSE;
+        CommandAborted := TRUE;
+        Stopping := TRUE;
+    ELSIF AxisX.Done AND AxisY.Done THEN
+        Busy := FALSE;
+        Done := TRUE;
+    END_IF;
+END_IF;
+IF Stopping AND NOT AxisX.Busy AND NOT AxisY.Busy THEN
+    Stopping := FALSE;
+END_IF;
+
+IF Busy THEN
+    XEnable := AxisX.Enable;
+    XFreq := AxisX.Freq;
+    XDir := AxisX.Dir;
+    XPreset := AxisX.Preset;
+    XNextFreq := AxisX.NextFreq;
+    XNextDir := AxisX.NextDir;
+    XNextCount := AxisX.NextCount;
+    XNextValid := AxisX.NextValid;
+    YEnable := AxisY.Enable;
+    YFreq := AxisY.Freq;
+    YDir := AxisY.Dir;
+    YPreset := AxisY.Preset;
+    YNextFreq := AxisY.NextFreq;
+    YNextDir := AxisY.NextDir;
+    YNextCount := AxisY.NextCount;
+    YNextValid := AxisY.NextValid;
+    SectionNo := MAX(AxisX.SectionNo, AxisY.SectionNo);
+ELSE
+    (* terminal: both outputs off in this scan, also the axis still running
+       when the other one faulted (it is aborted from the next scan on) *)
+    Run := FALSE;
+    XEnable := FALSE;
+    XFreq := 0.0;
+    XNextValid := FALSE;
+    XNextCount := 0;
+    XNextFreq := 0.0;
+    YEnable := FALSE;
+    YFreq := 0.0;
+    YNextValid := FALSE;
+    YNextCount := 0;
+    YNextFreq := 0.0;
+    SectionNo := 0;
+END_IF;
+Active := Busy AND (AxisX.Active OR AxisY.Active);
+END_FUNCTION_BLOCK

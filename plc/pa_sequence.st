@@ -1,0 +1,330 @@
+(* pickarm: the pick-and-drop sequence of the paper's Figures 3 and 4.
+
+   Home is above the pick point at tray-mouth height.  Per row: descend into
+   the tray, grip, lift to the tray mouth, arc out to drop position 1 (odd
+   rows) or 2 (even rows), release, arc back along the same table reversed,
+   advance the tray by one row.  Interface, steps and ErrorID codes:
+   plc/README.md. *)
+
+FUNCTION_BLOCK PA_PickSequence
+VAR_INPUT
+    Execute       : BOOL;    (* rising edge: start a run, or resume a halted one (soft PLC: Start) *)
+    Stop          : BOOL;    (* rising edge: finish the current step, then halt *)
+    Reset         : BOOL;    (* rising edge: clear a latched fault once its cause is gone; abandon a halted run *)
+    EStopOk       : BOOL;    (* FALSE = E-stop pressed (normally closed) *)
+    XLimitOk      : BOOL;    (* FALSE = X travel limit tripped (normally closed) *)
+    YLimitOk      : BOOL;    (* FALSE = Y travel limit tripped (normally closed) *)
+    TrayDone      : BOOL;    (* tray drive finished advancing one row *)
+    XRunning      : BOOL;
+    YRunning      : BOOL;
+    XCount        : UDINT;
+    YCount        : UDINT;
+    RowsRequest   : INT;     (* rows to run, 1..Params.Rows; 0 = a full tray *)
+    TrayTimeoutUs : UDINT := 5000000;  (* longest tray advance before a fault *)
+END_VAR
+VAR_IN_OUT
+    Params   : PA_PARAMS;
+    LiftX    : PA_AXIS_TABLE;
+    LiftY    : PA_AXIS_TABLE;
+    Arc1X    : PA_AXIS_TABLE;
+    Arc1Y    : PA_AXIS_TABLE;
+    Arc2X    : PA_AXIS_TABLE;
+    Arc2Y    : PA_AXIS_TABLE;
+    DescentX : PA_AXIS_TABLE;
+    DescentY : PA_AXIS_TABLE;
+END_VAR
+VAR_OUTPUT
+    Done           : BOOL;
+    Busy           : BOOL;
+    Active         : BOOL;
+    CommandAborted : BOOL;   (* halted by Stop *)
+    Error          : BOOL;   (* latched until a Reset edge with the cause gone *)
+    ErrorID        : WORD;
+    XEnable        : BOOL;
+    XFreq          : REAL;
+    XDir           : BOOL;
+    XPreset        : UDINT;
+    XNextFreq      : REAL;
+    XNextDir       : BOOL;
+    XNextCount     : UDINT;
+    XNextValid     : BOOL;
+    YEnable        : BOOL;
+    YFreq          : REAL;
+    YDir           : BOOL;
+    YPreset        : UDINT;
+    YNextFreq      : REAL;
+    YNextDir       : BOOL;
+    YNextCount     : UDINT;
+    YNextValid     : BOOL;
+    Gripper        : BOOL;   (* TRUE = closed *)
+    TrayAdvance    : BOOL;   (* held TRUE until TrayDone *)
+    MoveId         : INT;    (* 0 none, 1 lift, 2 arc1, 3 arc1 return, 4 arc2, 5 arc2 return, 6 descent *)
+    SectionNo      : INT;    (* section of the move now playing, 1 = first played; 0 when no move *)
+    RowNo          : INT;    (* row now handled, 1-based; 0 when idle *)
+    StepNo         : INT;    (* sequence step, see plc/README.md *)
+END_VAR
+VAR CONSTANT
+    ERR_ESTOP   : WORD := 16#1001;
+    ERR_XLIMIT  : WORD := 16#1002;
+    ERR_YLIMIT  : WORD := 16#1003;
+    ERR_TRAY    : WORD := 16#1004;  (* TrayDone did not come within TrayTimeoutUs *)
+    ERR_PARAMS  : WORD := 16#1005;  (* Params.Rows < 1 or Params.ScanUs = 0 *)
+    ERR_ROWS    : WORD := 16#1006;  (* RowsRequest outside 0..Params.Rows *)
+    ERR_TABLES  : WORD := 16#1007;  (* a move's tables are not loaded or disagree *)
+END_VAR
+VAR
+    (* steps, as literals in the CASE below (matiec takes no named CASE labels):
+       0 idle, 10 descend, 20 grip, 30 lift, 40 arc out, 50 release,
+       60 arc back, 70 tray advance, 80 halted, 90 fault *)
+    NextStep   : INT;
+    ResumeStep : INT;       (* where a halted run resumes *)
+    RowsToRun  : INT;
+    MoveSel    : INT;       (* MoveId of the move step now (or last) selected *)
+    MoveStep   : BOOL;      (* StepNo is a move step *)
+    MvExec     : BOOL;      (* Execute of Mv *)
+    StepEnded  : BOOL;
+    Entry      : BOOL;      (* first scan in StepNo *)
+    StopReq    : BOOL;
+    ElapsedUs  : UDINT;     (* time in a dwell or tray step: scans x ScanUs *)
+    Cause      : WORD;      (* safety input now tripped, 0 = none *)
+    NewFault   : WORD;
+    Mv         : PA_Move2;
+    StartEdge  : R_TRIG;
+    StopEdge   : R_TRIG;
+    ResetEdge  : R_TRIG;
+END_VAR
+
+StartEdge(CLK := Execute);
+StopEdge(CLK := Stop);
+ResetEdge(CLK := Reset);
+NewFault := 16#0000;
+StepEnded := FALSE;
+IF NOT Execute THEN
+    Done := FALSE;
+    CommandAborted := FALSE;
+END_IF;
+
+(* Safety inputs are supervised in every step, idle included. *)
+Cause := 16#0000;
+IF NOT EStopOk THEN
+    Cause := ERR_ESTOP;
+ELSIF NOT XLimitOk THEN
+    Cause := ERR_XLIMIT;
+ELSIF NOT YLimitOk THEN
+    Cause := ERR_YLIMIT;
+END_IF;
+IF Cause <> 16#0000 AND NOT Error THEN
+    NewFault := Cause;
+END_IF;
+
+IF ResetEdge.Q THEN
+    IF Error AND Cause = 16#0000 THEN
+        Error := FALSE;
+        ErrorID := 16#0000;
+        StepNo := 0;
+        RowNo := 0;
+    ELSIF StepNo = 80 THEN
+        StepNo := 0;             (* abandon the halted run *)
+        RowNo := 0;
+        CommandAborted := FALSE;
+    END_IF;
+END_IF;
+
+(* Start or resume on the rising edge. *)
+IF StartEdge.Q AND NOT Error AND NewFault = 16#0000 THEN
+    IF StepNo = 0 THEN
+        IF Params.Rows < 1 OR Params.ScanUs = 0 THEN
+            NewFault := ERR_PARAMS;
+        ELSIF RowsRequest < 0 OR RowsRequest > Params.Rows THEN
+            NewFault := ERR_ROWS;
+        ELSIF NOT (PA_MoveTablesOk(X := LiftX, Y := LiftY)
+                   AND PA_MoveTablesOk(X := Arc1X, Y := Arc1Y)
+                   AND PA_MoveTablesOk(X := Arc2X, Y := Arc2Y)
+                   AND PA_MoveTablesOk(X := DescentX, Y := DescentY)) THEN
+            NewFault := ERR_TABLES;
+        ELSE
+            IF RowsRequest = 0 THEN
+                RowsToRun := Params.Rows;
+            ELSE
+                RowsToRun := RowsRequest;
+            END_IF;
+            RowNo := 1;
+            StepNo := 10;
+            Entry := TRUE;
+            StopReq := FALSE;
+            Busy := TRUE;
+            Done := FALSE;
+            CommandAborted := FALSE;
+        END_IF;
+    ELSIF StepNo = 80 THEN
+        StepNo := ResumeStep;
+        Entry := TRUE;
+        StopReq := FALSE;
+        Busy := TRUE;
+        CommandAborted := FALSE;
+    END_IF;
+END_IF;
+IF StopEdge.Q AND Busy THEN
+    StopReq := TRUE;
+END_IF;
+
+(* The move of this step; odd rows drop at position 1, even rows at 2. *)
+MoveStep := StepNo = 10 OR StepNo = 30 OR StepNo = 40 OR StepNo = 60;
+IF StepNo = 10 THEN
+    MoveSel := 6;
+ELSIF StepNo = 30 THEN
+    MoveSel := 1;
+ELSIF StepNo = 40 OR StepNo = 60 THEN
+    IF RowNo MOD 2 = 1 THEN
+        MoveSel := 2;
+    ELSE
+        MoveSel := 4;
+    END_IF;
+    IF StepNo = 60 THEN
+        MoveSel := MoveSel + 1;  (* the return: the same table reversed *)
+    END_IF;
+END_IF;
+
+(* One instance plays every move; a fault raised above aborts it in this scan.
+   Execute is low in a step's first scan, so that consecutive move steps
+   (lift, arc out) each give it a fresh rising edge. *)
+MvExec := MoveStep AND Busy AND NOT Entry;
+CASE MoveSel OF
+    1:
+        Mv(Execute := MvExec, Reverse := FALSE, Abort := Error OR NewFault <> 16#0000,
+           Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
+           YCount := YCount, YRunning := YRunning, X := LiftX, Y := LiftY);
+    2, 3:
+        Mv(Execute := MvExec, Reverse := MoveSel = 3, Abort := Error OR NewFault <> 16#0000,
+           Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
+           YCount := YCount, YRunning := YRunning, X := Arc1X, Y := Arc1Y);
+    4, 5:
+        Mv(Execute := MvExec, Reverse := MoveSel = 5, Abort := Error OR NewFault <> 16#0000,
+           Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
+           YCount := YCount, YRunning := YRunning, X := Arc2X, Y := Arc2Y);
+ELSE
+    Mv(Execute := MvExec, Reverse := FALSE, Abort := Error OR NewFault <> 16#0000,
+       Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
+       YCount := YCount, YRunning := YRunning, X := DescentX, Y := DescentY);
+END_CASE;
+
+(* Step actions and their ends. *)
+IF Busy AND NewFault = 16#0000 THEN
+    IF Entry THEN
+        ElapsedUs := 0;
+    END_IF;
+    CASE StepNo OF
+        10, 30, 40, 60:
+            IF Mv.Done THEN
+                StepEnded := TRUE;
+            ELSIF Mv.Error THEN
+                NewFault := Mv.ErrorID;
+            END_IF;
+        20:
+            Gripper := TRUE;
+            IF ElapsedUs >= Params.GripUs THEN
+                StepEnded := TRUE;
+            ELSE
+                ElapsedUs := ElapsedUs + Params.ScanUs;
+            END_IF;
+        50:
+            Gripper := FALSE;
+            IF ElapsedUs >= Params.ReleaseUs THEN
+                StepEnded := TRUE;
+            ELSE
+                ElapsedUs := ElapsedUs + Params.ScanUs;
+            END_IF;
+        70:
+            (* TrayDone is read from the scan after TrayAdvance was first
+               written, so a level left over from the last advance is ignored *)
+            TrayAdvance := TRUE;
+            IF TrayDone AND NOT Entry THEN
+                TrayAdvance := FALSE;
+                StepEnded := TRUE;
+            ELSIF ElapsedUs >= TrayTimeoutUs THEN
+                NewFault := ERR_TRAY;
+            ELSE
+                ElapsedUs := ElapsedUs + Params.ScanUs;
+            END_IF;
+    END_CASE;
+    Entry := FALSE;
+END_IF;
+
+IF StepEnded THEN
+    CASE StepNo OF
+        10: NextStep := 20;
+        20: NextStep := 30;
+        30: NextStep := 40;
+        40: NextStep := 50;
+        50: NextStep := 60;
+        60: NextStep := 70;
+    ELSE
+        (* 70: the row is finished *)
+        IF RowNo >= RowsToRun THEN
+            NextStep := 0;
+        ELSE
+            RowNo := RowNo + 1;
+            NextStep := 10;
+        END_IF;
+    END_CASE;
+    IF NextStep = 0 THEN
+        StepNo := 0;
+        RowNo := 0;
+        Busy := FALSE;
+        Done := TRUE;
+    ELSIF StopReq THEN
+        ResumeStep := NextStep;
+        StepNo := 80;
+        Busy := FALSE;
+        CommandAborted := TRUE;
+    ELSE
+        StepNo := NextStep;
+        Entry := TRUE;
+    END_IF;
+END_IF;
+
+IF NewFault <> 16#0000 THEN
+    Error := TRUE;
+    ErrorID := NewFault;
+    StepNo := 90;
+    Busy := FALSE;
+    StopReq := FALSE;
+END_IF;
+
+(* Outputs.  On a fault both pulse outputs are off in this very scan and the
+   tray drive stops; the gripper keeps its state, so a held seedling is not
+   dropped where the arm stopped. *)
+XEnable := Mv.XEnable;
+XFreq := Mv.XFreq;
+XDir := Mv.XDir;
+XPreset := Mv.XPreset;
+XNextFreq := Mv.XNextFreq;
+XNextDir := Mv.XNextDir;
+XNextCount := Mv.XNextCount;
+XNextValid := Mv.XNextValid;
+YEnable := Mv.YEnable;
+YFreq := Mv.YFreq;
+YDir := Mv.YDir;
+YPreset := Mv.YPreset;
+YNextFreq := Mv.YNextFreq;
+YNextDir := Mv.YNextDir;
+YNextCount := Mv.YNextCount;
+YNextValid := Mv.YNextValid;
+IF Error OR NOT EStopOk THEN
+    XEnable := FALSE;
+    XFreq := 0.0;
+    XNextValid := FALSE;
+    YEnable := FALSE;
+    YFreq := 0.0;
+    YNextValid := FALSE;
+    TrayAdvance := FALSE;
+END_IF;
+IF MoveStep AND Busy THEN
+    MoveId := MoveSel;
+    SectionNo := Mv.SectionNo;
+ELSE
+    MoveId := 0;
+    SectionNo := 0;
+END_IF;
+Active := Busy;
+END_FUNCTION_BLOCK

@@ -1,0 +1,185 @@
+"""The embedded engine behind the :class:`runner.backend.PlcBackend` interface.
+
+Scan semantics are matiec's runtime's (docs/architecture.md): the input image
+is written, the program runs once at the current PLC time (0 on the first
+scan), then PLC time advances by the task interval.  Time is kept as a whole
+number of nanosecond ticks so that it never drifts.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from operator import attrgetter
+from pathlib import Path
+
+from codegen.errors import PickarmError
+
+from ..backend import PlcBackend, Value
+from .compile import SourceUnit
+from .parse import parse_text_cached
+from .program import CompiledProgram, IoPoint, build_program
+from .runtime import ScanFault
+from .tables import is_generated_table_file, read_tables
+from .values import ELEMENTARY, f32, time_from_ns, wrap
+
+
+def load_sources(sources: list[Path]) -> tuple[list[SourceUnit], list, dict[str, bool]]:
+    """Parse every source: blark (cached) for hand-written ST, the table reader
+    for generated tables.  Returns the units, the tables and, per file, whether
+    the parse came from the cache."""
+    units, tables, cached = [], [], {}
+    for path in sources:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise PickarmError(f"cannot read {path}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError:
+            raise PickarmError(f"{path}: not UTF-8 text") from None
+        if is_generated_table_file(path, text):
+            tables.append((str(path), read_tables(text, str(path))))
+            continue
+        source, hit = parse_text_cached(text, str(path))
+        cached[str(path)] = hit
+        units.append(SourceUnit(str(path), list(source.items)))
+    return units, tables, cached
+
+
+def _fast_setter(point: IoPoint):
+    """The store of one input signal: the common, well-typed case inline, the
+    rest through :func:`_coerce` (which also produces the error message)."""
+    t = ELEMENTARY[point.type]
+    if t.kind == "bool":
+        return lambda v: v if v.__class__ is bool else _coerce(point, v)
+    if t.kind in ("int", "bits"):
+        mask = (1 << t.bits) - 1
+        if t.signed and t.kind == "int":
+            half = 1 << (t.bits - 1)
+            return lambda v: ((v + half) & mask) - half if v.__class__ is int else _coerce(point, v)
+        return lambda v: v & mask if v.__class__ is int else _coerce(point, v)
+    return lambda v: _coerce(point, v)
+
+
+def _coerce(point: IoPoint, value: Value) -> Value:
+    """A value for a located variable, as a C store into its type would leave it."""
+    t = ELEMENTARY[point.type]
+    if t.kind == "bool":
+        if not isinstance(value, (bool, int)):
+            raise PickarmError(f"signal {point.name} is BOOL, got {value!r}")
+        return bool(value)
+    if t.kind in ("int", "bits"):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise PickarmError(f"signal {point.name} is {point.type}, got {value!r}")
+        return wrap(value, t.bits, t.signed and t.kind == "int")
+    if t.kind == "real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise PickarmError(f"signal {point.name} is {point.type}, got {value!r}")
+        return f32(float(value)) if t.bits == 32 else float(value)
+    raise PickarmError(f"signal {point.name}: unsupported type {point.type}")
+
+
+class EngineBackend(PlcBackend):
+    """A soft PLC in Python: blark-parsed ST compiled to Python source."""
+
+    name = "engine"
+
+    def __init__(self) -> None:
+        self._program: CompiledProgram | None = None
+        self._tick_ns = 0
+        self._ticks = 0
+        self.load_seconds = 0.0
+        self.cache_hits: dict[str, bool] = {}
+
+    # -- PlcBackend ------------------------------------------------------------
+
+    def load(self, sources: list[Path], scan_time_s: float) -> None:
+        if not scan_time_s > 0:
+            raise PickarmError(f"scan time must be > 0, got {scan_time_s}")
+        tick_ns = round(scan_time_s * 1e9)
+        if tick_ns <= 0:
+            raise PickarmError(f"scan time {scan_time_s} s is below one nanosecond")
+        start = _time.perf_counter()
+        units, tables, self.cache_hits = load_sources(sources)
+        self._program = build_program(units, tables)
+        io = self._program.io
+        self._setters = {n: (n.upper(), _fast_setter(p)) for n, p in io.items()
+                         if p.direction == "input"}
+        self._output_names = tuple(n for n, p in io.items() if p.direction == "output")
+        self._get_outputs = attrgetter(*(n.upper() for n in self._output_names)) \
+            if self._output_names else (lambda inst: ())
+        if len(self._output_names) == 1:  # attrgetter of one name returns the value itself
+            single = self._get_outputs
+            self._get_outputs = lambda inst: (single(inst),)
+        self._tick_ns = tick_ns
+        self._ticks = 0
+        self.load_seconds = _time.perf_counter() - start
+
+    def write_inputs(self, values: dict[str, Value]) -> None:
+        inst = self._loaded().instance
+        setters = self._setters
+        for name, value in values.items():
+            entry = setters.get(name)
+            if entry is None:
+                known = "an output" if name in self._program.io else "not a signal"
+                raise PickarmError(f"cannot write {name}: {known} of PROGRAM "
+                                   f"{self._program.program.name}")
+            setattr(inst, entry[0], entry[1](value))
+
+    def scan(self) -> None:
+        program = self._loaded()
+        program.clock.now = time_from_ns(self._ticks * self._tick_ns)
+        try:
+            program.scan()
+        except ScanFault:
+            raise
+        except (ArithmeticError, RecursionError, ValueError, TypeError, IndexError) as exc:
+            where = program.st_location(exc.__traceback__) or program.program.file
+            raise ScanFault(f"{where}: run-time fault: {exc}") from None
+        self._ticks += 1
+
+    def read_outputs(self) -> dict[str, Value]:
+        return dict(zip(self._output_names, self._get_outputs(self._loaded().instance)))
+
+    # -- beyond the interface ---------------------------------------------------
+
+    @property
+    def io_map(self) -> dict[str, IoPoint]:
+        """Signal name -> (address, IEC type, direction) of the loaded PROGRAM."""
+        return dict(self._loaded().io)
+
+    @property
+    def time_s(self) -> float:
+        """PLC time of the next scan."""
+        return self._ticks * self._tick_ns / 1e9
+
+    @property
+    def scans(self) -> int:
+        return self._ticks
+
+    def read(self, path: str):
+        """Any variable of the program instance by dotted ST path (for tests and
+        diagnostics), e.g. ``"Seq.State"``; ``[i]`` indexes from 0, not from the ST bound."""
+        obj = self._loaded().instance
+        for part in filter(None, path.split(".")):
+            name, _, index = part.partition("[")
+            obj = getattr(obj, name.upper())
+            if index:
+                obj = obj[int(index.rstrip("]"))]
+        return obj
+
+    def write(self, path: str, value) -> None:
+        """Set any variable of the program instance by dotted ST path (tests and
+        diagnostics); the value is stored as given, so give it the right type."""
+        parts = path.split(".")
+        obj = self.read(".".join(parts[:-1])) if len(parts) > 1 else self._loaded().instance
+        setattr(obj, parts[-1].upper(), value)
+
+    @property
+    def python_source(self) -> str:
+        """The generated Python, for inspection."""
+        return self._loaded().source
+
+    def _loaded(self) -> CompiledProgram:
+        if self._program is None:
+            raise PickarmError("engine: no program loaded (call load first)")
+        return self._program

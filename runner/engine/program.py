@@ -1,0 +1,314 @@
+"""Assembling one Python module from every loaded POU, and running it.
+
+The module holds, per STRUCT ``S_<NAME>``, per FUNCTION_BLOCK and PROGRAM a
+class ``C_<NAME>`` and a body ``B_<NAME>(s)``, per FUNCTION ``F_<NAME>(...)``;
+native FBs (``stdlib.py``) and the generated-table functions (``tables.py``) are
+injected under the same names.  It is compiled once with ``compile``/``exec``.
+"""
+
+from __future__ import annotations
+
+import traceback
+from dataclasses import dataclass
+from typing import Callable
+
+from codegen.errors import PickarmError
+
+from . import runtime, stdlib
+from .compile import Declarations, Emitter, PouCompiler, SourceUnit, default_code, is_scalar
+from .tables import TableFunction
+from .types import ArrayType, PouType, StructType, VarDecl
+from .values import Elementary, f32
+
+_MODULE_NAME = "<pickarm-engine>"
+
+
+@dataclass(frozen=True)
+class IoPoint:
+    """One located variable of the PROGRAM: the runner's signal."""
+
+    name: str        # as declared, e.g. "XCount"
+    address: str     # "%ID1"
+    type: str        # "UDINT"
+    direction: str   # "input" (%I), "output" (%Q) or "memory" (%M)
+
+
+@dataclass
+class CompiledProgram:
+    program: PouType
+    instance: object
+    scan: Callable[[], None]
+    clock: stdlib.Clock
+    io: dict[str, IoPoint]
+    source: str
+    origins: list[str | None]
+
+    def st_location(self, tb) -> str | None:
+        """The ST file:line of the innermost generated frame of a traceback."""
+        where = None
+        for frame, lineno in traceback.walk_tb(tb):
+            if frame.f_code.co_filename == _MODULE_NAME and 0 < lineno <= len(self.origins):
+                where = self.origins[lineno - 1] or where
+        return where
+
+
+def _io_points(program: PouType) -> dict[str, IoPoint]:
+    points = {}
+    direction = {"I": "input", "Q": "output", "M": "memory"}
+    for var in program.vars.values():
+        if var.section == "located":
+            if not isinstance(var.type, Elementary):
+                raise PickarmError(f"{program.file}:{var.line}: located variable {var.name} "
+                                   "must have an elementary type")
+            points[var.name] = IoPoint(var.name, var.location, var.type.name,
+                                       direction[var.location[1]])
+    return points
+
+
+class ModuleBuilder:
+    def __init__(self, decls: Declarations) -> None:
+        self.decls = decls
+        self.out = Emitter()
+        self.done: set[str] = set()
+        self.native: dict[str, object] = {}
+
+    # -- classes -----------------------------------------------------------------
+
+    def need_type(self, t) -> None:
+        """Emit the classes a type's default value refers to, dependencies first."""
+        if isinstance(t, ArrayType):
+            self.need_type(t.elem)
+        elif isinstance(t, StructType):
+            name = f"S_{t.name.upper()}"
+            if name in self.done:
+                return
+            self.done.add(name)
+            for member in t.fields.values():
+                self.need_type(member.type)
+            self._class(name, list(t.fields.values()), PouCompiler(self.decls, None, "<type>"))
+        elif isinstance(t, PouType):
+            self.need_pou(t)
+
+    def _class(self, name: str, members: list[VarDecl], comp: PouCompiler) -> None:
+        out = self.out
+        out.origin = None
+        slots = "".join(f"{m.key!r}, " for m in members)
+        out.line(f"class {name}:")
+        out.line(f"    __slots__ = ({slots})")
+        out.line("    def __init__(s):")
+        out.depth += 2
+        if not members:
+            out.line("pass")
+        for m in members:
+            out.origin = f"{comp.path}:{m.line}" if m.line else None
+            out.line(f"s.{m.key} = {comp.init_code(m.type, m.init)}")
+        out.depth -= 2
+        out.line("")
+
+    def need_pou(self, pou: PouType) -> None:
+        key = f"P_{pou.key}"
+        if key in self.done:
+            return
+        self.done.add(key)
+        if pou.native:
+            return
+        for var in pou.vars.values():
+            self.need_type(var.type)
+        if pou.return_type is not None:
+            self.need_type(pou.return_type)
+        comp = PouCompiler(self.decls, pou, pou.file)
+        self._scan_calls(pou)
+        if pou.kind == "FUNCTION":
+            self._function(pou, comp)
+        else:
+            members = list(pou.vars.values())
+            self._class(f"C_{pou.key}", members, comp)
+            out = self.out
+            out.line(f"def B_{pou.key}(s):")
+            out.depth += 1
+            for var in members:  # matiec re-initialises VAR_TEMP at every call
+                if var.section == "temp":
+                    out.origin = f"{pou.file}:{var.line}" if var.line else None
+                    out.line(f"s.{var.key} = {comp.init_code(var.type, var.init)}")
+            comp.statements(out, pou.node.body)
+            out.depth -= 1
+            out.line("")
+
+    def _scan_calls(self, pou: PouType) -> None:
+        """Emit the FUNCTIONs a body calls before it (they are module globals anyway)."""
+        for key in _called_names(pou.node.body):
+            fn = self.decls.function(key)
+            if fn is not None:
+                self.need_pou(fn)
+
+    def _function(self, pou: PouType, comp: PouCompiler) -> None:
+        out = self.out
+        params = pou.params
+        out.origin = f"{pou.file}:{getattr(pou.node.meta, 'line', '')}"
+        out.line(f"def F_{pou.key}({', '.join(f'v_{p.key}' for p in params)}):")
+        out.depth += 1
+        for p in params:
+            if p.section == "input" and not is_scalar(p.type):
+                out.line(f"v_{p.key} = _copy(v_{p.key})")  # C passes arrays/structs by value
+        out.line(f"r_ = {default_code(pou.return_type)}")
+        for var in pou.vars.values():
+            if var.section not in ("input", "in_out"):
+                out.origin = f"{pou.file}:{var.line}" if var.line else out.origin
+                out.line(f"v_{var.key} = {comp.init_code(var.type, var.init)}")
+        comp.statements(out, pou.node.body)
+        out.line(comp.return_text())
+        out.depth -= 1
+        out.line("")
+
+
+def _called_names(node) -> set[str]:
+    """Names of everything called anywhere under a blark node."""
+    from blark import transform as tf
+    found: set[str] = set()
+
+    def walk(obj, depth=0):
+        if depth > 200:
+            return
+        if isinstance(obj, tf.FunctionCall) and isinstance(obj.name, tf.SimpleVariable):
+            found.add(str(obj.name.name).upper())
+        if isinstance(obj, list):
+            for x in obj:
+                walk(x, depth + 1)
+        elif hasattr(obj, "__dataclass_fields__"):
+            for name in obj.__dataclass_fields__:
+                if name != "meta":
+                    walk(getattr(obj, name), depth + 1)
+
+    walk(node)
+    return found
+
+
+# ---------------------------------------------------------------------------
+# Generated tables as native functions
+
+
+def _table_value(text: str, t: Elementary, where: str):
+    upper = text.upper()
+    if t.kind == "bool":
+        if upper not in ("TRUE", "FALSE"):
+            raise PickarmError(f"{where}: {text} is not a BOOL")
+        return upper == "TRUE"
+    if upper in ("TRUE", "FALSE"):
+        raise PickarmError(f"{where}: {text} is not a {t.name}")
+    clean = text.replace("_", "")
+    if t.kind == "real":
+        value = float(clean)  # the C double literal, then (float) on store
+        return f32(value) if t.bits == 32 else value
+    if t.kind in ("int", "bits"):
+        if any(c in clean for c in ".eE"):
+            raise PickarmError(f"{where}: {text} is not an integer")
+        value = int(clean)
+        lo, hi = ((-(1 << (t.bits - 1)), (1 << (t.bits - 1)) - 1) if t.signed and t.kind == "int"
+                  else (0, (1 << t.bits) - 1))
+        if not lo <= value <= hi:
+            raise PickarmError(f"{where}: {value} out of range for {t.name}")
+        return value
+    raise PickarmError(f"{where}: unsupported {t.name} in a generated table file")
+
+
+def table_function(decls: Declarations, fn: TableFunction, path: str) -> tuple[PouType, Callable]:
+    """The interface of a generated table function and a native body with its effect."""
+    where = f"{path}:{fn.line}"
+    pou = PouType("FUNCTION", fn.name, file=path, native=True)
+    pou.return_type = decls.named_type(fn.return_type, where)
+    for name, tname in fn.in_out:
+        pou.vars[name.upper()] = VarDecl(name, name.upper(), "in_out",
+                                         decls.named_type(tname, where), line=fn.line)
+    order = [name.upper() for name, _ in fn.in_out]
+    ops: list[tuple[int, tuple[str, ...], int | None, object]] = []
+    ret = None
+    for a in fn.assignments:
+        awhere = f"{path}:{a.line}"
+        root = a.root.upper()
+        if root == pou.key and not a.members and a.index is None:
+            if not isinstance(pou.return_type, Elementary):
+                raise PickarmError(f"{awhere}: unsupported return type")
+            ret = _table_value(a.literal, pou.return_type, awhere)
+            continue
+        if root not in pou.vars:
+            raise PickarmError(f"{awhere}: unknown variable {a.root}")
+        t = pou.vars[root].type
+        keys = []
+        for member in a.members:
+            if not isinstance(t, StructType) or member.upper() not in t.fields:
+                raise PickarmError(f"{awhere}: {t} has no member {member}")
+            keys.append(member.upper())
+            t = t.fields[member.upper()].type
+        index0 = None
+        if a.index is not None:
+            if not isinstance(t, ArrayType):
+                raise PickarmError(f"{awhere}: {t} is not an array")
+            if not t.lo <= a.index <= t.hi:
+                raise PickarmError(f"{awhere}: index {a.index} outside [{t.lo}..{t.hi}]")
+            index0 = a.index - t.lo
+            t = t.elem
+        if not isinstance(t, Elementary) or not keys and index0 is None:
+            raise PickarmError(f"{awhere}: unsupported assignment target")
+        ops.append((order.index(root), tuple(keys), index0, _table_value(a.literal, t, awhere)))
+    if ret is None:
+        ret = {"bool": False, "real": 0.0}.get(getattr(pou.return_type, "kind", ""), 0)
+
+    def body(*args):
+        for arg, keys, index0, value in ops:
+            obj = args[arg]
+            for k in keys[:-1]:
+                obj = getattr(obj, k)
+            if index0 is None:
+                setattr(obj, keys[-1], value)
+            else:
+                getattr(obj, keys[-1])[index0] = value
+        return ret
+
+    return pou, body
+
+
+# ---------------------------------------------------------------------------
+
+
+def build_program(units: list[SourceUnit], tables: list[tuple[str, list[TableFunction]]],
+                  program_name: str | None = None) -> CompiledProgram:
+    """Compile every unit and return the instance of the PROGRAM, ready to scan."""
+    decls = Declarations(units)
+    namespace: dict[str, object] = dict(runtime.NAMESPACE)
+    for path, functions in tables:
+        for fn in functions:
+            key = fn.name.upper()
+            if key in decls.pou_nodes or key in decls.pous:
+                raise PickarmError(f"{path}:{fn.line}: {fn.name} is declared twice")
+            pou, body = table_function(decls, fn, path)
+            decls.pous[key] = pou
+            namespace[f"F_{key}"] = body
+    programs = [k for k, (node, _) in decls.pou_nodes.items() if type(node).__name__ == "Program"]
+    if program_name is not None:
+        key = program_name.upper()
+        if key not in programs:
+            raise PickarmError(f"no PROGRAM {program_name} in the sources")
+    else:
+        if len(programs) != 1:
+            raise PickarmError(f"expected exactly one PROGRAM in the sources, found "
+                               f"{len(programs)}{': ' + ', '.join(programs) if programs else ''}")
+        key = programs[0]
+    program = decls.pou(key)
+    # Every POU is compiled, even those the program does not use: an unsupported
+    # construct anywhere in plc/ is reported at load, not when first reached.
+    builder = ModuleBuilder(decls)
+    for name in list(decls.type_nodes):
+        builder.need_type(decls.named_type(name, "<types>"))
+    for name in list(decls.pou_nodes):
+        builder.need_pou(decls.pou(name))
+    source = "\n".join(builder.out.lines) + "\n"
+    clock = stdlib.Clock()
+    for name, (cls, body) in stdlib.native_blocks(clock).items():
+        namespace[f"C_{name}"] = cls
+        namespace[f"B_{name}"] = body
+    code = compile(source, _MODULE_NAME, "exec")
+    exec(code, namespace)
+    instance = namespace[f"C_{key}"]()
+    body = namespace[f"B_{key}"]
+    return CompiledProgram(program, instance, lambda: body(instance), clock,
+                           _io_points(program), source, list(builder.out.origins))

@@ -1,0 +1,241 @@
+"""IEC 61131-3 elementary values with the arithmetic of matiec's generated C.
+
+The engine must give the same result as matiec's C, scan by scan, so the
+value model follows C on x86-64 rather than an idealised IEC machine:
+
+* ``REAL`` is a C ``float``: a Python float holding a float32 value, rounded
+  after every operation between two floats (gcc, SSE, ``FLT_EVAL_METHOD`` 0).
+  Rounding the exact double result of ``+ - * /`` or ``sqrt`` to float32 gives
+  the correctly rounded float result, because 53 >= 2 * 24 + 2.
+* An untyped real literal (``1.5``) is a C ``double``: matiec prints the token
+  as it is, so ``R * 1.5`` is computed in double and rounded only when stored.
+* Integers narrower than C ``int`` are promoted and wrap only when stored;
+  32- and 64-bit integers wrap after every operation.
+* ``TIME`` is matiec's ``IEC_TIMESPEC``: a ``(tv_sec, tv_nsec)`` pair with its
+  own (incomplete) normalisation and comparison, kept here as a tuple so that
+  even its corner cases match.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from dataclasses import dataclass
+
+import numpy as np
+
+# ---------------------------------------------------------------------------
+# Elementary types
+
+
+@dataclass(frozen=True)
+class Elementary:
+    """An IEC elementary type: ``kind`` is bool, int, bits, real or time."""
+
+    name: str
+    kind: str
+    bits: int = 0
+    signed: bool = False
+
+    @property
+    def is_numeric(self) -> bool:
+        return self.kind in ("int", "real")
+
+
+def _int(name: str, bits: int, signed: bool) -> Elementary:
+    return Elementary(name, "int", bits, signed)
+
+
+ELEMENTARY: dict[str, Elementary] = {
+    "BOOL": Elementary("BOOL", "bool", 1),
+    "SINT": _int("SINT", 8, True), "INT": _int("INT", 16, True),
+    "DINT": _int("DINT", 32, True), "LINT": _int("LINT", 64, True),
+    "USINT": _int("USINT", 8, False), "UINT": _int("UINT", 16, False),
+    "UDINT": _int("UDINT", 32, False), "ULINT": _int("ULINT", 64, False),
+    "BYTE": Elementary("BYTE", "bits", 8), "WORD": Elementary("WORD", "bits", 16),
+    "DWORD": Elementary("DWORD", "bits", 32), "LWORD": Elementary("LWORD", "bits", 64),
+    "REAL": Elementary("REAL", "real", 32), "LREAL": Elementary("LREAL", "real", 64),
+    "TIME": Elementary("TIME", "time", 128),
+}
+
+#: Pseudo-types of untyped literals: C ``int`` and C ``double``.
+INT_LITERAL = Elementary("ANY_INT", "int", 0, True)
+REAL_LITERAL = Elementary("ANY_REAL", "real", 64)
+
+
+def wraps_each_operation(t: Elementary) -> bool:
+    """True when C computes in the type itself (32/64 bits), so every
+    intermediate result wraps; narrower integers are promoted to ``int``."""
+    return t.kind in ("int", "bits") and t.bits >= 32
+
+
+# ---------------------------------------------------------------------------
+# Rounding and wrapping
+
+_F32_CELL = array("f", [0.0])  # the fastest float32 rounding CPython offers
+
+
+def f32(x: float, _cell=_F32_CELL) -> float:
+    """Round a double to the nearest float32 (C ``(float)x``; overflow gives +-inf)."""
+    _cell[0] = x
+    return _cell[0]
+
+
+def wrap(value: int, bits: int, signed: bool) -> int:
+    """Reduce an integer modulo 2**bits, as a C conversion to that width does."""
+    value &= (1 << bits) - 1
+    if signed and value >> (bits - 1):
+        value -= 1 << bits
+    return value
+
+
+def wrapper_source(t: Elementary) -> str | None:
+    """A Python expression template (``{}`` for the operand) storing into ``t``."""
+    if t.kind == "int" and t.bits:
+        mask = (1 << t.bits) - 1
+        if t.signed:
+            half = 1 << (t.bits - 1)
+            return f"((({{}}) + {half} & {mask}) - {half})"
+        return f"(({{}}) & {mask})"
+    if t.kind == "bits":
+        return f"(({{}}) & {(1 << t.bits) - 1})"
+    if t.kind == "real" and t.bits == 32:
+        return "_f32({})"
+    if t.kind == "bool":
+        return "bool({})"
+    return None
+
+
+def c_div(a: int, b: int) -> int:
+    """C integer division: truncates toward zero."""
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+
+def c_mod(a: int, b: int) -> int:
+    """matiec's MOD: ``b == 0 ? 0 : a % b`` with C's sign (that of ``a``)."""
+    if b == 0:
+        return 0
+    r = abs(a) % abs(b)
+    return r if a >= 0 else -r
+
+
+def _real_round(x: float) -> int:
+    # matiec __real_round: an exact .5 (fmod(x + 0.5, 1) == 0) goes to even.
+    if math.isfinite(x) and math.fmod(x, 1.0) == 0.0:
+        return c_div(c_trunc(x), 2) * 2
+    return c_trunc(x)  # C (LINT) cast
+
+
+def real_to_int(x: float, t: Elementary) -> int:
+    """``REAL_TO_<ANY_INT>`` as matiec's ``__real_to_sint``/``__real_to_uint``:
+    round half to even, negative values to 0 for unsigned targets, then wrap;
+    NaN and values beyond LINT give what x86-64 gives (INT64_MIN, wrapped)."""
+    if x >= 0:
+        n = _real_round(x + 0.5)
+    elif t.signed:
+        n = _real_round(x - 0.5)
+    else:
+        n = 0
+    return wrap(n, t.bits, t.signed)
+
+
+# ---------------------------------------------------------------------------
+# TIME as matiec's IEC_TIMESPEC
+
+NS = 1_000_000_000
+TIME_ZERO = (0, 0)
+
+
+def _normalise(sec: int, nsec: int) -> tuple[int, int]:
+    # matiec __normalize_timespec, faithfully incomplete: tv_nsec == 1e9 stays.
+    if nsec < -NS or (sec > 0 and nsec < 0):
+        sec -= 1
+        nsec += NS
+    if nsec > NS or (sec < 0 and nsec > 0):
+        sec += 1
+        nsec -= NS
+    return sec, nsec
+
+
+def time_add(a: tuple[int, int], b: tuple[int, int]) -> tuple[int, int]:
+    return _normalise(a[0] + b[0], a[1] + b[1])
+
+
+def time_sub(a: tuple[int, int], b: tuple[int, int]) -> tuple[int, int]:
+    return _normalise(a[0] - b[0], a[1] - b[1])
+
+
+def c_trunc(x: float, bits: int = 64) -> int:
+    """C conversion of a double to a signed integer of ``bits`` on x86-64:
+    truncation toward zero; NaN and out-of-range values give the "integer
+    indefinite" INT_MIN that ``cvttsd2si`` returns."""
+    if x != x or not -(2.0 ** (bits - 1)) <= x < 2.0 ** (bits - 1):
+        return -(1 << (bits - 1))
+    return int(x)
+
+
+
+def time_mul(a: tuple[int, int], k: float) -> tuple[int, int]:
+    """matiec ``__time_mul``: seconds scaled in double, nanoseconds through
+    ``div((int)(nsec * k), 1e9)``, the fractional seconds added back."""
+    s_f = a[0] * float(k)
+    s = c_trunc(s_f)
+    n = c_trunc(a[1] * float(k), 32)  # (int): 32 bits
+    quot = abs(n) // NS * (1 if n >= 0 else -1)
+    rem = n - quot * NS
+    return _normalise(s + quot, c_trunc(rem + (s_f - s) * 1e9))
+
+
+def time_div(a: tuple[int, int], k: float) -> tuple[int, int]:
+    """matiec ``__time_div``; a zero divisor gives C's inf/NaN conversion, refused here."""
+    k = float(k)
+    if k == 0.0:
+        raise ZeroDivisionError("TIME divided by zero")
+    s_f = a[0] / k
+    s = c_trunc(s_f)
+    return _normalise(s, c_trunc(a[1] / k + (s_f - s) * 1e9))
+
+
+def time_cmp(a: tuple[int, int], b: tuple[int, int]) -> int:
+    """matiec ``__time_cmp``: seconds first, nanoseconds only on equal seconds."""
+    return a[1] - b[1] if a[0] == b[0] else a[0] - b[0]
+
+
+def time_neg(a: tuple[int, int]) -> tuple[int, int]:
+    return (-a[0], -a[1])
+
+
+def time_from_ns(ns: int) -> tuple[int, int]:
+    """A normalised time, as the runtime keeps ``__CURRENT_TIME``."""
+    return divmod(ns, NS)
+
+
+def time_to_ns(t: tuple[int, int]) -> int:
+    return t[0] * NS + t[1]
+
+
+def duration_literal(negative: bool, days: str | None, hours: str | None,
+                     minutes: str | None, seconds: str | None,
+                     milliseconds: str | None) -> tuple[int, int]:
+    """``T#...`` as matiec's ``__time_to_timespec`` macro, in x87 long double.
+
+    Each field is the literal's C token (an ``int`` or a ``double``); the total
+    in seconds is truncated toward zero for ``tv_sec`` and the remainder times
+    1e9 truncated for ``tv_nsec``.
+    """
+    ld = np.longdouble
+
+    def field(token: str | None):
+        if token is None:
+            return ld(0)
+        text = str(token).replace("_", "")
+        return ld(float(text)) if any(c in text for c in ".eE") else ld(int(text))
+
+    total = (((field(days) * 24 + field(hours)) * 60 + field(minutes)) * 60
+             + field(seconds) + field(milliseconds) / ld(1e3))
+    if negative:
+        total = -total
+    sec = int(np.trunc(total))
+    nsec = int(np.trunc((total - ld(sec)) * ld(1e9)))
+    return sec, nsec
