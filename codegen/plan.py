@@ -241,7 +241,8 @@ def exact_arc(move_name: str, x_law: AxisLaw, y_law: AxisLaw, durations: tuple[f
     """Step 7 by the exact method: whole pulses from the laws, cumulatively rounded."""
     spm = config.steps_per_m
     table = exact_move_table(move_name, x_law, y_law, durations, spm, config.planning.shape,
-                             config.max_speed_m_s * spm)
+                             config.max_speed_m_s * spm,
+                             accel_hz_s=config.motion.max_accel_m_s2 * spm)
     return table, sections_from_table(table), Totals(table.x.signed_total, table.y.signed_total)
 
 
@@ -298,7 +299,8 @@ def lift_table(config: Config, profile: MotionProfile) -> MoveTable:
     y_law = AxisLaw(lambda t: np.asarray(profile.position(t)),
                     lambda t: np.asarray(profile.velocity(t)), profile.distance)
     return exact_move_table("lift", STILL, y_law, section_durations(profile.total_s, n), spm,
-                            config.planning.shape, config.max_speed_m_s * spm)
+                            config.planning.shape, config.max_speed_m_s * spm,
+                            accel_hz_s=config.motion.max_accel_m_s2 * spm)
 
 
 def plan(config: Config, method: str | None = None, sections: int | None = None) -> Plan:

@@ -16,7 +16,8 @@ that runs the program one scan per call.  The steps:
    every located variable, packed into one input image (``%I``) and one output
    image (``%Q``, ``%M``) so the runner moves the whole process image in one
    memory copy, plus ``__CURRENT_TIME``, ``__DEBUG`` and the scan entry points;
-5. gcc links glue and matiec's output into ``libpaplc.so``.
+5. gcc links glue, matiec's output and the closed scan loop with its plant
+   (``runner/csim/*.c``, see :mod:`runner.fastloop`) into ``libpaplc.so``.
 
 Builds are cached by a content hash of everything that can change the library
 (sources, configuration, iec2c binary and library, gcc version, flags, glue
@@ -44,7 +45,12 @@ from codegen.errors import PickarmError
 from .toolchain import Matiec
 
 #: Bump when the generated glue or the build steps change meaning.
-GLUE_VERSION = 1
+GLUE_VERSION = 2
+
+#: Our own C compiled into every library: the closed scan loop and the plant.
+CSIM_DIR = Path(__file__).resolve().parent / "csim"
+CSIM_SOURCES = ("plant.c", "loop.c")
+CSIM_HEADERS = ("plant.h",)
 
 #: Names of the configuration elements the backend writes.
 CONFIG_NAME = "Config0"
@@ -453,9 +459,17 @@ def cache_root() -> Path:
     return base / "pickarm" / "matiec"
 
 
+def csim_identity() -> str:
+    """A digest of the C scan loop and plant sources (runner/csim/)."""
+    digest = hashlib.sha256()
+    for name in CSIM_SOURCES + CSIM_HEADERS:
+        digest.update(f"{name}:{_file_digest(CSIM_DIR / name)}\n".encode())
+    return digest.hexdigest()
+
+
 def build_key(program_text: str, matiec: Matiec, cc: str) -> str:
     parts = [f"glue {GLUE_VERSION}", matiec_identity(matiec), cc_identity(cc),
-             " ".join(CFLAGS + LDFLAGS), program_text]
+             " ".join(CFLAGS + LDFLAGS), csim_identity(), program_text]
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:32]
 
 
@@ -534,7 +548,8 @@ def _compile(workdir: Path, text: str, lines: LineMap, matiec: Matiec, cc: str) 
     located = parse_located((workdir / LOCATED_FILE).read_text(encoding="utf-8", errors="replace"))
     (workdir / GLUE_FILE).write_text(glue_source(located), encoding="utf-8")
     cmd = [cc, *CFLAGS, "-I", str(matiec.c_include), "-I", ".", GLUE_FILE,
-           config_c.name, resource_c.name, "-o", LIBRARY_FILE, *LDFLAGS]
+           config_c.name, resource_c.name, *(str(CSIM_DIR / name) for name in CSIM_SOURCES),
+           "-o", LIBRARY_FILE, *LDFLAGS]
     done = _run(cmd, workdir)
     if done.returncode != 0 or not (workdir / LIBRARY_FILE).is_file():
         raise PickarmError(translate_diagnostic(done.stderr + done.stdout, _GCC_DIAG, lines, "gcc"))

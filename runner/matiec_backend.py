@@ -140,6 +140,9 @@ class MatiecBackend(PlcBackend):
         self._in_field_of = {name: inputs.fields[in_slot[name]] for name in by_slot}
         self._in_names = frozenset(in_slot)
         self._in_values: dict[str, Value] = {}
+        # signal name -> (image, field): 0 = input image, 1 = output image
+        self.signal_fields: dict[str, tuple[int, cbuild.Located]] = {
+            s.name: fields[s.address][::2] for s in iomap.signals}
         self.input_names = tuple(s.name for s in iomap.signals if s.name in in_slot)
         self.output_names = tuple(s.name for s in iomap.signals if s.is_output)
         self._out_pick = _getter(out_pick)
@@ -155,6 +158,11 @@ class MatiecBackend(PlcBackend):
         the located inputs included, to its declared initial value; PLC time 0."""
         self._require_loaded()
         self._lib.pa_init()
+        self.sync_inputs_from_image()
+
+    def sync_inputs_from_image(self) -> None:
+        """Take the input values from the image, after C code (the closed loop
+        of :mod:`runner.fastloop`) wrote it directly."""
         self._in_values = dict(zip(self._in_field_of, self._in_struct.unpack_from(self._in_buf)))
 
     def write_inputs(self, values: dict[str, Value]) -> None:
@@ -196,6 +204,12 @@ class MatiecBackend(PlcBackend):
         self.scan()
         if count > 1:
             self._lib.pa_run_scans(count - 1)
+
+    @property
+    def library(self) -> ctypes.CDLL:
+        """The loaded program library (the closed loop of :mod:`runner.fastloop` runs in it)."""
+        self._require_loaded()
+        return self._lib
 
     @property
     def time_ns(self) -> int:

@@ -169,3 +169,17 @@ def test_subprocess_plan_succeeds():
                           timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["totals"]["x_pulses"] == 2300
+
+
+def test_a_lengthened_move_says_so_under_its_time_law(capsys):
+    """Trajectory 2 cruises at the speed limit; its whole pulses need the
+    sections slightly longer than the law (codegen.pulses.time_scale)."""
+    from codegen.config import load_config
+    from codegen.plan import plan
+    p = plan(load_config(None))
+    assert main(["plan"]) == 0
+    blocks = capsys.readouterr().out.split("\n\n")
+    for traj, text in zip(p.trajectories(), blocks):
+        lengthened = abs(traj.sections[-1].t_end_s - traj.x_profile.total_s) > 1e-9
+        assert ("sections lengthened to" in text) == lengthened
+    assert "sections lengthened to 2.80500 s" in blocks[1]

@@ -5,14 +5,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from codegen.arc import circle_through
 from codegen.config import config_with, load_config
 from codegen.errors import PlanningError
-from codegen.plan import plan
-from codegen.pulses import round_half_away
+from codegen.plan import exact_arc_laws, plan
+from codegen.pulses import (PulseLimits, cap_error_lower_bound, law_positions,
+                            limited_whole_positions, round_half_away, section_caps,
+                            staircase_step_limit, time_scale, whole_pulses_feasible)
 from codegen.timelaw import trapezoid_profile
 
 SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, database=None,
@@ -67,43 +70,79 @@ def test_exact_sums_equal_the_displacement(config):
         assert move.sections == config.planning.sections
 
 
+def _signed(seg, hz: float) -> float:
+    return hz if seg.forward else -hz
+
+
 @SETTINGS
 @given(configs())
 def test_no_section_exceeds_the_speed_or_the_acceleration(config):
+    """The cap is strict; the staircase's steps keep a_max dt plus one pulse
+    per section on each side (whole pulses cannot do strictly better, see
+    staircase_step_limit); a ramp keeps a_max inside every section and steps at
+    a boundary by at most the staircase's step plus a_max dt."""
     p = feasible_plan(config)
     spm = config.steps_per_m
     cap = config.max_speed_m_s * spm
     accel_hz = config.motion.max_accel_m_s2 * spm     # Hz per second
     for move in p.tables.moves():
         for axis in (move.x, move.y):
-            previous = None
-            for seg, dt in zip(axis.segments, move.durations_s):
-                # rounding to whole pulses moves a section by at most one pulse
-                assert max(seg.start_hz, seg.end_hz) <= cap + 1.0 / dt + 1e-9
+            for k, (seg, dt) in enumerate(zip(axis.segments, move.durations_s)):
+                assert max(seg.start_hz, seg.end_hz) <= cap * (1 + 1e-12)   # float rounding only
                 assert max(seg.start_hz, seg.end_hz) <= config.plc.max_pulse_hz
                 assert min(seg.start_hz, seg.end_hz) >= 0.0
-                # within a ramp: the law's chord slope, plus the rounding a pinned end absorbs
-                assert abs(seg.end_hz - seg.start_hz) <= accel_hz * dt * (1 + 1e-9) + 2.0 / dt
-                signed = (seg.pulses / dt) * (1 if seg.forward else -1)
-                if previous is not None:
-                    # mean speeds of adjacent sections differ by at most a_max * dt,
-                    # plus two pulses of rounding
-                    assert abs(signed - previous) <= accel_hz * dt + 2.0 / dt + 1e-6
-                previous = signed
+                assert seg.pulses <= math.floor(cap * dt + 1e-9)
+                assert abs(seg.end_hz - seg.start_hz) <= accel_hz * dt * (1 + 1e-9)
+                if k == 0:
+                    continue
+                before, dt0 = axis.segments[k - 1], move.durations_s[k - 1]
+                stair = abs(_signed(seg, seg.pulses / dt) - _signed(before, before.pulses / dt0))
+                assert stair <= staircase_step_limit(dt0, dt, accel_hz) * (1 + 1e-9)
+                jump = abs(_signed(seg, seg.start_hz) - _signed(before, before.end_hz))
+                assert jump <= stair + accel_hz * 0.5 * (dt0 + dt) * (1 + 1e-9) + 1e-9
 
 
 @SETTINGS
 @given(configs())
-def test_exact_pulses_stay_within_half_a_pulse_of_the_path(config):
+def test_exact_pulses_stay_within_a_pulse_of_the_law(config):
+    """Every boundary within half a pulse of the law where rounding keeps the
+    limits, else within one pulse (and no closer than the caps allow); where
+    even that is impossible the move is lengthened by less than one pulse per
+    section at the maximum speed, and then every boundary is within half a pulse."""
     p = feasible_plan(config)
     spm = config.steps_per_m
+    cap = config.max_speed_m_s * spm
+    accel_hz = config.motion.max_accel_m_s2 * spm
+    n = config.planning.sections
     for t in p.trajectories():
-        x = np.cumsum([s.x_dir * s.x_pulses for s in t.sections]) / spm
-        y = np.cumsum([s.y_dir * s.y_pulses for s in t.sections]) / spm
-        t_end = np.array([s.t_end_s for s in t.sections])
-        assert np.max(np.abs(x - t.x_profile.position(t_end))) <= 0.5 / spm + 1e-12
-        y_law = t.circle.upper_y(t.start[0] + t.x_profile.position(t_end)) - t.start[1]
-        assert np.max(np.abs(y[:-1] - y_law[:-1]), initial=0.0) <= 0.5 / spm + 1e-12
+        boundaries = np.arange(n + 1) * (t.x_profile.total_s / n)     # the law's own times
+        planned = np.diff(boundaries)
+        played = np.asarray(t.table.durations_s)
+        scale = t.table.meta["time_scale"]
+        assert played == pytest.approx(planned * scale, rel=1e-12)
+        repairs = []
+        for axis, law in zip((t.table.x, t.table.y),
+                             exact_arc_laws(t.circle, t.start, t.end, t.x_profile)):
+            target = law_positions(law, boundaries, spm)
+            positions = np.concatenate(([0], np.cumsum([s.signed_pulses for s in axis.segments])))
+            error = float(np.max(np.abs(positions - target)))
+            limits = PulseLimits(section_caps(played, cap), accel_hz)
+            rounded = round_half_away(target)
+            rounded[0], rounded[-1] = 0, positions[-1]
+            if whole_pulses_feasible(rounded, played, limits):
+                assert positions.tolist() == rounded.tolist()
+                assert error <= 0.5 + 1e-9
+            else:
+                assert scale == 1.0
+                assert cap_error_lower_bound(target, limits.caps) - 1e-9 <= error <= 1.0 + 1e-9
+            planned_limits = PulseLimits(section_caps(planned, cap), accel_hz)
+            repairs.append(limited_whole_positions(target, int(positions[-1]), planned,
+                                                   planned_limits))
+        if scale != 1.0:
+            # lengthened only because keeping the durations would cost more than a pulse
+            assert any(r is None for r in repairs)
+            assert scale == pytest.approx(time_scale(planned, cap), rel=1e-12)
+            assert scale <= 1.0 + 1.0 / (cap * planned.min()) + 1e-12
 
 
 @SETTINGS

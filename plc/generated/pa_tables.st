@@ -65,7 +65,7 @@ Y.StartHz[10] :=  178.916; Y.EndHz[10] :=  178.916; Y.Pulses[10] :=  33; Y.Forwa
 PA_LoadArc1 := TRUE;
 END_FUNCTION
 
-(* move arc2 | X net +4220 pulses | Y net +0 pulses | planned 2804444 us *)
+(* move arc2 | X net +4220 pulses | Y net +0 pulses | planned 2805000 us *)
 FUNCTION PA_LoadArc2 : BOOL
 VAR_IN_OUT
     X : PA_AXIS_TABLE;
@@ -73,26 +73,26 @@ VAR_IN_OUT
 END_VAR
 X.Sections := 10;
 Y.Sections := 10;
-X.StartHz[ 1] :=  613.312; X.EndHz[ 1] :=  613.312; X.Pulses[ 1] := 172; X.Forward[ 1] := TRUE;  X.DurationUs[ 1] := 280444;
-X.StartHz[ 2] := 1176.704; X.EndHz[ 2] := 1176.704; X.Pulses[ 2] := 330; X.Forward[ 2] := TRUE;  X.DurationUs[ 2] := 280445;
-X.StartHz[ 3] := 1740.095; X.EndHz[ 3] := 1740.095; X.Pulses[ 3] := 488; X.Forward[ 3] := TRUE;  X.DurationUs[ 3] := 280444;
-X.StartHz[ 4] := 1996.830; X.EndHz[ 4] := 1996.830; X.Pulses[ 4] := 560; X.Forward[ 4] := TRUE;  X.DurationUs[ 4] := 280445;
-X.StartHz[ 5] := 1996.830; X.EndHz[ 5] := 1996.830; X.Pulses[ 5] := 560; X.Forward[ 5] := TRUE;  X.DurationUs[ 5] := 280444;
-X.StartHz[ 6] := 1996.830; X.EndHz[ 6] := 1996.830; X.Pulses[ 6] := 560; X.Forward[ 6] := TRUE;  X.DurationUs[ 6] := 280445;
-X.StartHz[ 7] := 1996.830; X.EndHz[ 7] := 1996.830; X.Pulses[ 7] := 560; X.Forward[ 7] := TRUE;  X.DurationUs[ 7] := 280444;
-X.StartHz[ 8] := 1740.095; X.EndHz[ 8] := 1740.095; X.Pulses[ 8] := 488; X.Forward[ 8] := TRUE;  X.DurationUs[ 8] := 280445;
-X.StartHz[ 9] := 1176.704; X.EndHz[ 9] := 1176.704; X.Pulses[ 9] := 330; X.Forward[ 9] := TRUE;  X.DurationUs[ 9] := 280444;
-X.StartHz[10] :=  613.312; X.EndHz[10] :=  613.312; X.Pulses[10] := 172; X.Forward[10] := TRUE;  X.DurationUs[10] := 280444;
-Y.StartHz[ 1] :=  114.105; Y.EndHz[ 1] :=  114.105; Y.Pulses[ 1] :=  32; Y.Forward[ 1] := TRUE;  Y.DurationUs[ 1] := 280444;
-Y.StartHz[ 2] :=  185.420; Y.EndHz[ 2] :=  185.420; Y.Pulses[ 2] :=  52; Y.Forward[ 2] := TRUE;  Y.DurationUs[ 2] := 280445;
-Y.StartHz[ 3] :=  213.946; Y.EndHz[ 3] :=  213.946; Y.Pulses[ 3] :=  60; Y.Forward[ 3] := TRUE;  Y.DurationUs[ 3] := 280444;
-Y.StartHz[ 4] :=  149.762; Y.EndHz[ 4] :=  149.762; Y.Pulses[ 4] :=  42; Y.Forward[ 4] := TRUE;  Y.DurationUs[ 4] := 280445;
-Y.StartHz[ 5] :=   49.921; Y.EndHz[ 5] :=   49.921; Y.Pulses[ 5] :=  14; Y.Forward[ 5] := TRUE;  Y.DurationUs[ 5] := 280444;
-Y.StartHz[ 6] :=   49.921; Y.EndHz[ 6] :=   49.921; Y.Pulses[ 6] :=  14; Y.Forward[ 6] := FALSE; Y.DurationUs[ 6] := 280445;
-Y.StartHz[ 7] :=  149.762; Y.EndHz[ 7] :=  149.762; Y.Pulses[ 7] :=  42; Y.Forward[ 7] := FALSE; Y.DurationUs[ 7] := 280444;
-Y.StartHz[ 8] :=  213.946; Y.EndHz[ 8] :=  213.946; Y.Pulses[ 8] :=  60; Y.Forward[ 8] := FALSE; Y.DurationUs[ 8] := 280445;
-Y.StartHz[ 9] :=  185.420; Y.EndHz[ 9] :=  185.420; Y.Pulses[ 9] :=  52; Y.Forward[ 9] := FALSE; Y.DurationUs[ 9] := 280444;
-Y.StartHz[10] :=  114.105; Y.EndHz[10] :=  114.105; Y.Pulses[10] :=  32; Y.Forward[10] := FALSE; Y.DurationUs[10] := 280444;
+X.StartHz[ 1] :=  613.191; X.EndHz[ 1] :=  613.191; X.Pulses[ 1] := 172; X.Forward[ 1] := TRUE;  X.DurationUs[ 1] := 280500;
+X.StartHz[ 2] := 1176.471; X.EndHz[ 2] := 1176.471; X.Pulses[ 2] := 330; X.Forward[ 2] := TRUE;  X.DurationUs[ 2] := 280500;
+X.StartHz[ 3] := 1732.620; X.EndHz[ 3] := 1732.620; X.Pulses[ 3] := 486; X.Forward[ 3] := TRUE;  X.DurationUs[ 3] := 280500;
+X.StartHz[ 4] := 2000.000; X.EndHz[ 4] := 2000.000; X.Pulses[ 4] := 561; X.Forward[ 4] := TRUE;  X.DurationUs[ 4] := 280500;
+X.StartHz[ 5] := 2000.000; X.EndHz[ 5] := 2000.000; X.Pulses[ 5] := 561; X.Forward[ 5] := TRUE;  X.DurationUs[ 5] := 280500;
+X.StartHz[ 6] := 2000.000; X.EndHz[ 6] := 2000.000; X.Pulses[ 6] := 561; X.Forward[ 6] := TRUE;  X.DurationUs[ 6] := 280500;
+X.StartHz[ 7] := 2000.000; X.EndHz[ 7] := 2000.000; X.Pulses[ 7] := 561; X.Forward[ 7] := TRUE;  X.DurationUs[ 7] := 280500;
+X.StartHz[ 8] := 1732.620; X.EndHz[ 8] := 1732.620; X.Pulses[ 8] := 486; X.Forward[ 8] := TRUE;  X.DurationUs[ 8] := 280500;
+X.StartHz[ 9] := 1176.471; X.EndHz[ 9] := 1176.471; X.Pulses[ 9] := 330; X.Forward[ 9] := TRUE;  X.DurationUs[ 9] := 280500;
+X.StartHz[10] :=  613.191; X.EndHz[10] :=  613.191; X.Pulses[10] := 172; X.Forward[10] := TRUE;  X.DurationUs[10] := 280500;
+Y.StartHz[ 1] :=  114.082; Y.EndHz[ 1] :=  114.082; Y.Pulses[ 1] :=  32; Y.Forward[ 1] := TRUE;  Y.DurationUs[ 1] := 280500;
+Y.StartHz[ 2] :=  185.383; Y.EndHz[ 2] :=  185.383; Y.Pulses[ 2] :=  52; Y.Forward[ 2] := TRUE;  Y.DurationUs[ 2] := 280500;
+Y.StartHz[ 3] :=  213.904; Y.EndHz[ 3] :=  213.904; Y.Pulses[ 3] :=  60; Y.Forward[ 3] := TRUE;  Y.DurationUs[ 3] := 280500;
+Y.StartHz[ 4] :=  149.733; Y.EndHz[ 4] :=  149.733; Y.Pulses[ 4] :=  42; Y.Forward[ 4] := TRUE;  Y.DurationUs[ 4] := 280500;
+Y.StartHz[ 5] :=   49.911; Y.EndHz[ 5] :=   49.911; Y.Pulses[ 5] :=  14; Y.Forward[ 5] := TRUE;  Y.DurationUs[ 5] := 280500;
+Y.StartHz[ 6] :=   49.911; Y.EndHz[ 6] :=   49.911; Y.Pulses[ 6] :=  14; Y.Forward[ 6] := FALSE; Y.DurationUs[ 6] := 280500;
+Y.StartHz[ 7] :=  149.733; Y.EndHz[ 7] :=  149.733; Y.Pulses[ 7] :=  42; Y.Forward[ 7] := FALSE; Y.DurationUs[ 7] := 280500;
+Y.StartHz[ 8] :=  213.904; Y.EndHz[ 8] :=  213.904; Y.Pulses[ 8] :=  60; Y.Forward[ 8] := FALSE; Y.DurationUs[ 8] := 280500;
+Y.StartHz[ 9] :=  185.383; Y.EndHz[ 9] :=  185.383; Y.Pulses[ 9] :=  52; Y.Forward[ 9] := FALSE; Y.DurationUs[ 9] := 280500;
+Y.StartHz[10] :=  114.082; Y.EndHz[10] :=  114.082; Y.Pulses[10] :=  32; Y.Forward[10] := FALSE; Y.DurationUs[10] := 280500;
 PA_LoadArc2 := TRUE;
 END_FUNCTION
 

@@ -1,0 +1,356 @@
+/* pickarm: the kinematic gantry and its pulse outputs, the C twin of
+ * runner/pto.py and runner/gantry.py.  Every function below names the Python
+ * method it mirrors; keep both in step.  Arithmetic is IEEE double in the
+ * Python operation order (the library is built with -ffp-contract=off, so no
+ * fused multiply-add); Python ints become int64_t, which holds every count
+ * and position of a run. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "plant.h"
+
+#define UDINT_MOD (((int64_t)1) << 32)
+
+/* ---------------------------------------------------------------- growable logs */
+
+static int grow(void **v, size_t *cap, size_t len, size_t size) {
+    if (len < *cap) return 1;
+    size_t cap2 = *cap ? 2 * *cap : 256;
+    void *w = realloc(*v, cap2 * size);
+    if (!w) return 0;
+    *v = w;
+    *cap = cap2;
+    return 1;
+}
+
+static int push_time(pa_times *a, double t) {
+    if (!grow((void **)&a->v, &a->cap, a->len, sizeof *a->v)) return 0;
+    a->v[a->len++] = t;
+    return 1;
+}
+
+static int push_event(pa_events *a, double t, int64_t value) {
+    if (!grow((void **)&a->v, &a->cap, a->len, sizeof *a->v)) return 0;
+    a->v[a->len].t = t;
+    a->v[a->len].value = value;
+    a->len++;
+    return 1;
+}
+
+static ptrdiff_t push_burst(pa_pto *p, double t_first, double period, int64_t n, int64_t step) {
+    pa_bursts *a = &p->bursts;
+    if (!grow((void **)&a->v, &a->cap, a->len, sizeof *a->v)) {
+        p->oom = 1;
+        return -1;
+    }
+    a->v[a->len] = (pa_burst){t_first, period, n, step};
+    return (ptrdiff_t)a->len++;
+}
+
+/* ---------------------------------------------------------------- PulseOutput */
+
+void pa_pto_init(pa_pto *p, double max_hz, int64_t start_position) {
+    memset(p, 0, sizeof *p);
+    p->max_hz = max_hz;
+    p->position = start_position;
+    p->burst = -1;
+    p->last_f = 0.0;
+}
+
+void pa_pto_free(pa_pto *p) {
+    free(p->bursts.v);
+    free(p->starts.v);
+    free(p->switches.v);
+    memset(&p->bursts, 0, sizeof p->bursts);
+    memset(&p->starts, 0, sizeof p->starts);
+    memset(&p->switches, 0, sizeof p->switches);
+}
+
+/* PulseOutput._clamp */
+static double clamp(pa_pto *p, double f) {
+    if (f > p->max_hz) {
+        p->clamped_intervals += 1;
+        return p->max_hz;
+    }
+    return f;
+}
+
+/* PulseOutput._start */
+static void start(pa_pto *p, double t) {
+    p->emitting = 1;
+    p->phase = 0.0;
+    p->burst = -1;
+    if (!push_time(&p->starts, t)) p->oom = 1;
+}
+
+/* PulseOutput._emit: count n pulses at f, the first at t_first. */
+static void emit(pa_pto *p, double t_first, double f, int64_t n, int forward, int merge) {
+    if (n <= 0) return;
+    p->count = (p->count + n) % UDINT_MOD;
+    p->pulses_total += n;
+    int64_t step = forward ? 1 : -1;
+    int64_t lost = p->lose < n ? p->lose : n;
+    p->lose -= lost;
+    p->position += step * (n - lost);
+    double period = 1.0 / f;
+    if (lost) {
+        push_burst(p, t_first, period, lost, 0);
+        t_first += (double)lost * period;
+        n -= lost;
+        p->burst = -1;
+        if (n == 0) return;
+    }
+    if (merge && p->burst >= 0 && p->bursts.v[p->burst].period == period
+            && p->bursts.v[p->burst].step == step) {
+        p->bursts.v[p->burst].n += n;
+    } else {
+        p->burst = push_burst(p, t_first, period, n, step);
+    }
+}
+
+/* PulseOutput._switch: take the queued segment at the pulse that reached the stop point. */
+static void take_queue(pa_pto *p, double t_switch, double t_end, int64_t preset, int64_t stop,
+                       double next_freq, int next_forward, int64_t next_count) {
+    double f = clamp(p, next_freq);
+    p->last_f = f;
+    stop += next_count;
+    p->has_taken = 1;
+    p->taken_preset = preset;
+    p->taken_f = f;
+    p->taken_forward = next_forward ? 1 : 0;
+    p->taken_stop = stop;
+    if (!push_time(&p->switches, t_switch)) p->oom = 1;
+    int64_t left = stop - p->count;
+    if (left < 0) left = 0;
+    if (left == 0) {
+        p->emitting = p->running = 0;
+        p->phase = 0.0;
+        return;
+    }
+    if (!p->emitting) start(p, t_switch);
+    double span = f * (t_end - t_switch);
+    int64_t n = (int64_t)floor(span);
+    if (left < n) n = left;
+    emit(p, t_switch + 1.0 / f, f, n, next_forward, 0);
+    if (n == left) {
+        p->emitting = p->running = 0;
+        p->phase = 0.0;
+        p->burst = -1;
+    } else {
+        p->emitting = p->running = 1;
+        p->phase = span - (double)n;
+    }
+}
+
+/* PulseOutput.apply: the pulses of [t0, t0 + dt] for the registers r. */
+void pa_pto_apply(pa_pto *p, double t0, double dt, const pa_registers *r) {
+    if (!r->enable) {
+        p->enabled = p->emitting = p->running = 0;
+        p->burst = -1;
+        return;
+    }
+    if (!p->enabled) {                             /* rising edge of Enable */
+        p->enabled = 1;
+        p->count = 0;
+        p->emitting = 0;
+        p->has_taken = 0;
+    }
+    int64_t preset = r->preset % UDINT_MOD;        /* UDINT: already in range */
+    if (preset < 0) preset += UDINT_MOD;
+    double freq;
+    int forward, queue;
+    int64_t stop;
+    if (p->has_taken && preset == p->taken_preset) {
+        freq = p->taken_f;
+        forward = p->taken_forward;
+        stop = p->taken_stop;
+        queue = 0;
+    } else {
+        p->has_taken = 0;
+        freq = r->freq;
+        forward = r->forward ? 1 : 0;
+        stop = preset;
+        queue = r->next_valid ? 1 : 0;
+    }
+    if (p->blocked) {
+        p->running = p->emitting = (freq > 0 && p->count < stop);
+        p->burst = -1;
+        return;
+    }
+    double t_end = t0 + dt;
+    double f = freq <= p->max_hz ? freq : clamp(p, freq);
+    int64_t remaining = stop - p->count;
+    if (f <= 0.0) {
+        p->emitting = p->running = 0;
+        p->burst = -1;
+        return;
+    }
+    if (f != p->last_f) p->burst = -1;             /* a burst holds one frequency only */
+    p->last_f = f;
+    double t_stop;
+    if (remaining > 0) {
+        if (!p->emitting) start(p, t0);
+        double span = p->phase + f * dt;
+        int64_t avail = (int64_t)span;             /* floor: span >= 0 */
+        if (avail < remaining) {
+            int64_t step = forward ? 1 : -1;
+            if (p->burst >= 0 && !p->lose && p->bursts.v[p->burst].step == step) {
+                /* the hot path: a steady train continuing the open burst (no wrap, as in Python) */
+                p->count += avail;
+                p->pulses_total += avail;
+                p->position += step * avail;
+                p->bursts.v[p->burst].n += avail;
+            } else {
+                emit(p, t0 + (1.0 - p->phase) / f, f, avail, forward, 1);
+            }
+            p->phase = span - (double)avail;
+            p->running = 1;
+            return;
+        }
+        t_stop = t0 + ((double)remaining - p->phase) / f;
+        emit(p, t0 + (1.0 - p->phase) / f, f, remaining, forward, 1);
+    } else {
+        t_stop = t0;                               /* already at the stop point */
+    }
+    p->burst = -1;
+    if (queue && r->next_count > 0 && r->next_freq > 0) {
+        take_queue(p, t_stop, t_end, preset, stop, r->next_freq, r->next_forward, r->next_count);
+    } else {
+        p->emitting = p->running = 0;
+        p->phase = 0.0;
+    }
+}
+
+/* ---------------------------------------------------------------- Gantry */
+
+int pa_gantry_init(pa_gantry *g, const pa_gantry_params *params, const pa_fault *faults, int n_faults) {
+    if (n_faults < 0 || n_faults > PA_MAX_FAULTS) return 0;
+    memset(g, 0, sizeof *g);
+    g->params = *params;
+    pa_pto_init(&g->x, params->max_pulse_hz, params->home[0]);
+    pa_pto_init(&g->y, params->max_pulse_hz, params->home[1]);
+    memcpy(g->faults, faults, (size_t)n_faults * sizeof *faults);
+    g->n_faults = n_faults;
+    g->estop_label = -1;
+    for (int i = 0; i < n_faults; i++) {
+        if (faults[i].label < 0 || faults[i].label >= PA_MAX_FAULTS) return 0;
+        if (faults[i].kind == PA_FAULT_ESTOP) {
+            g->has_estops = 1;
+            g->estop_label = faults[i].label;
+        } else if (faults[i].kind == PA_FAULT_LIMIT) {
+            g->has_trips = 1;
+        }
+    }
+    g->limit_ok[0] = g->limit_ok[1] = 1;
+    return 1;
+}
+
+void pa_gantry_free(pa_gantry *g) {
+    pa_pto_free(&g->x);
+    pa_pto_free(&g->y);
+    free(g->gripper.v);
+    free(g->tray_advances.v);
+    free(g->limit_open.v);
+    memset(&g->gripper, 0, sizeof g->gripper);
+    memset(&g->tray_advances, 0, sizeof g->tray_advances);
+    memset(&g->limit_open, 0, sizeof g->limit_open);
+}
+
+/* dict.setdefault(label, t) on GantryLog.fault_times */
+static void set_fault_time(pa_gantry *g, int label, double t) {
+    if (g->label_order[label]) return;
+    g->label_order[label] = ++g->labels_set;
+    g->label_time[label] = t;
+}
+
+/* Gantry._activate: start every fault whose time has come. */
+static void activate(pa_gantry *g, double t_s) {
+    while (g->next_pending < g->n_faults && g->faults[g->next_pending].at_s <= t_s) {
+        const pa_fault *f = &g->faults[g->next_pending++];
+        set_fault_time(g, f->label, t_s);
+        pa_pto *axis = f->axis == 0 ? &g->x : &g->y;
+        if (f->kind == PA_FAULT_DRIVE_BLOCKED) axis->blocked = 1;
+        else if (f->kind == PA_FAULT_LOST_PULSES) axis->lose += f->pulses;
+    }
+}
+
+/* Gantry._tray: TrayAdvance held TRUE runs the drive; TrayDone after the advance time. */
+static void tray(pa_gantry *g, int advance, double t_s, double t_end) {
+    if (advance) {
+        if (!g->has_tray_since) {
+            g->has_tray_since = 1;
+            g->tray_since = t_s;
+        }
+        if (!g->tray_done && t_end - g->tray_since >= g->params.tray_advance_time_s - 1e-12) {
+            g->tray_done = 1;
+            g->rows_advanced += 1;
+            if (!push_time(&g->tray_advances, t_end)) g->oom = 1;
+        }
+    } else {
+        g->has_tray_since = 0;
+        g->tray_done = 0;
+    }
+}
+
+/* Gantry._estop_ok */
+static int estop_ok(pa_gantry *g, double t) {
+    for (int i = 0; i < g->n_faults; i++) {
+        const pa_fault *f = &g->faults[i];
+        if (f->kind == PA_FAULT_ESTOP && f->at_s <= t && (!f->has_release || t < f->release_s)) {
+            set_fault_time(g, g->estop_label, f->at_s);
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Gantry._limit_ok_at */
+static int limit_ok_at(pa_gantry *g, int axis, int64_t pos, double t) {
+    const double *lim = axis == 0 ? g->params.x_limits : g->params.y_limits;
+    double p = (double)pos;                        /* exact: |pos| < 2**53 */
+    int ok = lim[0] <= p && p <= lim[1];
+    for (int i = 0; i < g->n_faults; i++) {
+        const pa_fault *f = &g->faults[i];
+        if (f->kind == PA_FAULT_LIMIT && f->axis == axis && f->at_s <= t
+                && (!f->has_release || t < f->release_s))
+            ok = 0;
+    }
+    if (!ok && g->limit_ok[axis] && !push_event(&g->limit_open, t, axis)) g->oom = 1;
+    g->limit_ok[axis] = ok;
+    return ok;
+}
+
+/* Gantry._inputs: the plant's PLC inputs at t. */
+void pa_gantry_inputs(pa_gantry *g, double t, pa_plant_inputs *in) {
+    double xp = (double)g->x.position, yp = (double)g->y.position;
+    const double *xl = g->params.x_limits, *yl = g->params.y_limits;
+    if (g->has_trips || !(xl[0] <= xp && xp <= xl[1] && yl[0] <= yp && yp <= yl[1])
+            || !(g->limit_ok[0] && g->limit_ok[1])) {
+        in->x_limit_ok = limit_ok_at(g, 0, g->x.position, t);
+        in->y_limit_ok = limit_ok_at(g, 1, g->y.position, t);
+    } else {
+        in->x_limit_ok = in->y_limit_ok = 1;       /* the common case: inside the travel, no trips */
+    }
+    in->estop_ok = g->has_estops ? estop_ok(g, t) : 1;
+    in->tray_done = g->tray_done;
+    in->x_running = g->x.running;
+    in->y_running = g->y.running;
+    in->x_count = g->x.count;
+    in->y_count = g->y.count;
+}
+
+/* Gantry.apply: the machine over [t_s, t_s + dt_s]; the inputs at its end. */
+void pa_gantry_apply(pa_gantry *g, const pa_registers *x, const pa_registers *y,
+                     int gripper, int advance, double t_s, double dt_s, pa_plant_inputs *in) {
+    if (g->next_pending < g->n_faults && g->faults[g->next_pending].at_s <= t_s) activate(g, t_s);
+    pa_pto_apply(&g->x, t_s, dt_s, x);
+    pa_pto_apply(&g->y, t_s, dt_s, y);
+    double t_end = t_s + dt_s;
+    if ((gripper != 0) != g->gripper_closed) {
+        g->gripper_closed = gripper != 0;
+        if (!push_event(&g->gripper, t_s, g->gripper_closed)) g->oom = 1;
+    }
+    if (advance || g->has_tray_since) tray(g, advance != 0, t_s, t_end);
+    pa_gantry_inputs(g, t_end, in);
+}

@@ -1,0 +1,30 @@
+"""The plant interface: what the PLC's outputs do to the machine.
+
+The runner calls :meth:`Plant.apply` once per scan with the outputs the scan
+left, and feeds what it returns to the next scan as inputs.  The kinematic
+ball-screw gantry (:mod:`runner.gantry`) is the one plant today; a dynamic
+stepper-motor model can sit beside it behind the same interface.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+Value = bool | int | float
+
+
+class Plant(ABC):
+    """A machine driven by the PLC's process image."""
+
+    @abstractmethod
+    def initial_inputs(self) -> dict[str, Value]:
+        """The PLC inputs before the first scan (power-up state)."""
+
+    @abstractmethod
+    def apply(self, outputs: dict[str, Value], t_s: float, dt_s: float) -> dict[str, Value]:
+        """Run the machine from ``t_s`` to ``t_s + dt_s`` with ``outputs`` held,
+        and return the PLC inputs at ``t_s + dt_s`` (the next scan's inputs)."""
+
+    @abstractmethod
+    def position_m(self) -> tuple[float, float]:
+        """Where the tool is now, world frame (X from the pick point, Y up)."""
