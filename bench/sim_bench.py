@@ -1,15 +1,21 @@
 """Simulation benchmark: a full tray (16 rows) at 1 ms scans on each backend.
 
-Measured two ways, in one invocation:
+Measured three ways, in one invocation:
 
-* as a whole process: ``pickarm simulate --rows 16 --backend B --json`` (interpreter
-  start, planning, ST generation, program load with warm build caches, the scan
-  loop, the metrics), median wall time of a few runs, and the real-time factor
-  simulated time / wall time;
-* in-process, per scan: the same run with the backend's and the plant's calls
-  timed separately, so the cost of one scan splits into backend (write inputs,
-  scan, read outputs), plant (the gantry and its two pulse outputs) and the loop
-  around them.
+* as a whole process: ``pickarm simulate --rows 16 --backend B --loop L --json``
+  (interpreter start, planning, ST generation, program load with warm build
+  caches, the scan loop, the metrics), median wall time of a few runs, and the
+  real-time factor simulated time / wall time; for matiec with the closed loop
+  in C (``--loop c``, the default) and with the Python reference loop;
+* the same process split into its stages (``sim_bench.py --stages`` runs one
+  process that times each stage of what ``pickarm simulate`` does);
+* in-process, per scan: for the C loop the program's scans and the plant's
+  intervals timed in C (:func:`runner.fastloop.run_fast_loop` ``profile``);
+  for the Python loop the backend's and the plant's calls timed separately,
+  so the cost of one scan splits into backend, plant and the loop around them.
+
+The whole-process runs get the environment without ``PYTHONDONTWRITEBYTECODE``,
+so Python's bytecode cache is used as on an ordinary installation.
 
 Results go into docs/benchmarks.md between ``<!-- sim-bench:start -->`` and
 ``<!-- sim-bench:end -->``; the rest of the file is left alone.
@@ -26,20 +32,18 @@ import sys
 import time
 from pathlib import Path
 
+T_START = time.perf_counter()                    # --stages: imports are timed from here
+
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
-
-from codegen.atomic import write_atomic          # noqa: E402
-from codegen.config import load_config           # noqa: E402
-from codegen.plan import plan as make_plan       # noqa: E402
-from runner.backend import available_backends, select_backend  # noqa: E402
-from runner.simulate import SimOptions, simulate  # noqa: E402
 
 START = "<!-- sim-bench:start -->"
 END = "<!-- sim-bench:end -->"
 ROWS = 16
-RUNS = 3
+RUNS = 5
 TARGETS = {"matiec": 500.0, "engine": 20.0}
+#: (backend, scan loop) measured as whole processes
+CASES = (("matiec", "c"), ("matiec", "python"), ("engine", "python"))
 
 
 def cpu_model() -> str:
@@ -57,21 +61,113 @@ def pickarm_command() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "runner.cli"]
 
 
-def whole_process(backend: str, build: Path) -> tuple[list[float], dict]:
-    """Wall times of RUNS whole-process runs (after one warm-up) and the last JSON."""
-    cmd = pickarm_command() + ["simulate", "--rows", str(ROWS), "--backend", backend, "--json",
-                               "--build", str(build)]
-    subprocess.run(cmd, check=False, capture_output=True, timeout=1800)   # warm the build caches
-    times, result = [], {}
-    for _ in range(RUNS):
+def process_env() -> dict[str, str]:
+    """The environment of an ordinary run: bytecode caching on."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def timed_runs(cmd: list[str], runs: int) -> tuple[list[float], str]:
+    """Wall times of ``runs`` runs of ``cmd`` after one warm-up, and the last stdout."""
+    env = process_env()
+    subprocess.run(cmd, check=False, capture_output=True, timeout=1800, env=env)   # warm caches
+    times, out = [], ""
+    for _ in range(runs):
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=1800)
+        proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=1800, env=env)
         times.append(time.perf_counter() - t0)
         if proc.returncode != 0:
             raise SystemExit(f"sim_bench: {' '.join(cmd)} failed: {proc.stderr.strip()}")
-        result = json.loads(proc.stdout)
-    return times, result
+        out = proc.stdout
+    return times, out
 
+
+def whole_process(backend: str, loop: str, build: Path) -> tuple[list[float], dict]:
+    """Wall times of RUNS whole-process runs (after one warm-up) and the last JSON."""
+    cmd = pickarm_command() + ["simulate", "--rows", str(ROWS), "--backend", backend, "--loop", loop,
+                               "--json", "--build", str(build)]
+    times, out = timed_runs(cmd, RUNS)
+    return times, json.loads(out)
+
+
+# ---------------------------------------------------------------- stages of one process
+
+def stages(build: Path) -> dict[str, float]:
+    """Seconds of each stage of ``pickarm simulate --rows 16 --backend matiec
+    --json`` done step by step in this process (run with ``--stages``)."""
+    marks: list[tuple[str, float]] = [("", T_START)]
+
+    def mark(name: str) -> None:
+        marks.append((name, time.perf_counter()))
+
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # as runner.cli.main does
+    from runner.cli import build_parser
+    build_parser()
+    # what the simulate path imports lazily, so that later stages time work only
+    import codegen.st, runner.fastloop, runner.matiec_backend, runner.simulate  # noqa: E401,F401
+    mark("imports")
+    from codegen.config import load_config
+    from codegen.plan import plan as make_plan
+    config = load_config(None)
+    planned = make_plan(config)
+    mark("planning")
+    from runner.backend import select_backend
+    from runner.simulate import (PLC_DIR, SimOptions, cycle_time_estimate_s, measure,
+                                 prepare_program, reference_from_plan, scan_loop, Operator)
+    from runner.gantry import Gantry, GantryParams
+    from runner.iomap import check_required, read_iomap
+    check_required(read_iomap(PLC_DIR / "softplc" / "softplc.st"))
+    sources = prepare_program(planned, PLC_DIR, build)
+    mark("ST generation")
+    backend = select_backend("matiec")
+    dt = float(config.plc.scan_time_s)
+    backend.load(sources, dt)
+    mark("build-cache check and load")
+    plant = Gantry(GantryParams.from_config(config))
+    record = scan_loop("auto", backend, plant, Operator(ROWS), dt,
+                       1.5 * cycle_time_estimate_s(planned, ROWS) + 2.0)
+    mark("scan loop")
+    result = measure(backend.name, ROWS, dt, record, plant, reference_from_plan(planned))
+    mark("metrics")
+    from runner.simulate_cli import result_json
+    json.dumps(result_json(result))
+    mark("JSON output")
+    assert record.loop == "c" and record.stop_reason == "done", (record.loop, record.stop_reason)
+    return {name: t - marks[i][1] for i, (name, t) in enumerate(marks[1:])}
+
+
+#: What the simulate path imports before codegen/st.py needs importlib.metadata.
+PRELOAD = "argparse, json, numpy, codegen.config, codegen.plan, runner.cbuild, runner.gantry, runner.metrics"
+
+
+def import_cost(module: str, preload: str = "", runs: int = RUNS) -> float:
+    """Median seconds a fresh interpreter needs to import ``module`` after
+    ``preload`` (comma-separated modules), start-up and preload excluded."""
+    first = f"import {preload}; " if preload else ""
+    code = ("import os, time; os.environ.setdefault('OPENBLAS_NUM_THREADS', '1'); " + first
+            + f"t = time.perf_counter(); import {module}; print(time.perf_counter() - t)")
+    env = process_env()
+    times = [float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                  text=True, timeout=600, env=env).stdout) for _ in range(runs)]
+    return statistics.median(times)
+
+
+def stage_breakdown(build: Path) -> tuple[float, dict[str, float]]:
+    """(median interpreter start-up, median seconds per stage) over RUNS processes."""
+    start_times, _ = timed_runs([sys.executable, "-c", "pass"], RUNS)
+    per_stage: dict[str, list[float]] = {}
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--stages", str(build)]
+    env = process_env()
+    subprocess.run(cmd, check=False, capture_output=True, timeout=1800, env=env)
+    for _ in range(RUNS):
+        proc = subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=1800, env=env)
+        for name, seconds in json.loads(proc.stdout).items():
+            per_stage.setdefault(name, []).append(seconds)
+    return statistics.median(start_times), {k: statistics.median(v) for k, v in per_stage.items()}
+
+
+# ---------------------------------------------------------------- per scan
 
 class _Timed:
     """Wraps an object's methods, adding their wall time to a shared counter."""
@@ -96,9 +192,13 @@ class _Timed:
         return getattr(self._inner, name)
 
 
-def per_scan_costs(backend: str, build: Path) -> dict[str, float]:
-    """Microseconds per scan of backend, plant and loop, from one in-process tray."""
+def per_scan_python_loop(backend: str, build: Path) -> dict[str, float]:
+    """Microseconds per scan of backend, plant and loop, from one in-process
+    tray on the Python loop."""
     import runner.simulate as sim
+    from codegen.config import load_config
+    from codegen.plan import plan as make_plan
+    from runner.backend import select_backend
 
     config = load_config(None)
     planned = make_plan(config)
@@ -117,8 +217,8 @@ def per_scan_costs(backend: str, build: Path) -> dict[str, float]:
 
     sim.Gantry = timed_gantry
     try:
-        result = simulate(config, SimOptions(rows=ROWS, build_dir=build), backend=timed_backend,
-                          plan=planned)
+        result = sim.simulate(config, sim.SimOptions(rows=ROWS, build_dir=build, loop="python"),
+                              backend=timed_backend, plan=planned)
     finally:
         sim.Gantry = original
     scans = result.record.scans
@@ -128,8 +228,48 @@ def per_scan_costs(backend: str, build: Path) -> dict[str, float]:
             "loop_us": max(loop - b - p, 0.0) / scans * 1e6, "total_us": loop / scans * 1e6}
 
 
+def per_scan_c_loop(build: Path, runs: int = RUNS) -> dict[str, float]:
+    """Microseconds per scan of the program, the C plant (with the recorder)
+    and the rest of the loop (Python between chunks), for the closed C loop;
+    medians of ``runs`` in-process trays, and the unprofiled loop time."""
+    from codegen.config import load_config
+    from codegen.plan import plan as make_plan
+    from runner.backend import select_backend
+    from runner.fastloop import run_fast_loop
+    from runner.gantry import Gantry, GantryParams
+    from runner.simulate import PLC_DIR, Operator, cycle_time_estimate_s, prepare_program
+
+    config = load_config(None)
+    planned = make_plan(config)
+    dt = float(config.plc.scan_time_s)
+    sources = prepare_program(planned, PLC_DIR, build)
+    cap = 1.5 * cycle_time_estimate_s(planned, ROWS) + 2.0
+    rows: list[dict[str, float]] = []
+    for _ in range(runs):
+        backend = select_backend("matiec")
+        backend.load(sources, dt)
+        plain = run_fast_loop(backend, Gantry(GantryParams.from_config(config)), Operator(ROWS), dt, cap)
+        backend = select_backend("matiec")
+        backend.load(sources, dt)
+        profile: dict[str, float] = {}
+        record = run_fast_loop(backend, Gantry(GantryParams.from_config(config)), Operator(ROWS),
+                               dt, cap, profile=profile)
+        n = record.scans
+        rows.append({"scans": n, "backend_us": profile["program_s"] / n * 1e6,
+                     "plant_us": profile["plant_s"] / n * 1e6,
+                     "loop_us": max(record.wall_s - profile["program_s"] - profile["plant_s"], 0.0) / n * 1e6,
+                     "total_us": plain.wall_s / n * 1e6,
+                     "clock_us": max(record.wall_s - plain.wall_s, 0.0) / n * 1e6})
+    return {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+
+
+# ---------------------------------------------------------------- the report
+
 def run() -> str:
+    from runner.backend import available_backends
+
     build = REPO / "build" / "bench-sim"
+    backends = available_backends()
     lines = [
         START,
         "## Simulation (`bench/sim_bench.py`)",
@@ -137,41 +277,74 @@ def run() -> str:
         f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()} "
         f"({platform.system()} {platform.machine()}). A full tray of {ROWS} rows at 1 ms scans, "
         f"default configuration; median of {RUNS} whole-process runs after a warm-up run "
-        "(build caches warm).",
+        "(build caches and Python's bytecode cache warm). The machine is shared, so figures "
+        "vary by some 20 % between invocations.",
         "",
-        "| backend | simulated s | scans | process wall s (median) | real-time factor | target "
-        "| per scan: backend us | plant us | loop us | total us |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| backend | scan loop | simulated s | scans | process wall s (median) | real-time factor "
+        "| target | per scan: program us | plant us | loop us | total us |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    backends = available_backends()
     verdicts = []
-    for name in backends:
-        times, result = whole_process(name, build)
+    clock_us = None
+    measured = 0
+    for name, loop in CASES:
+        if name not in backends:
+            continue
+        measured += 1
+        times, result = whole_process(name, loop, build)
         wall = statistics.median(times)
         sim_s = result["simulated_s"]
-        costs = per_scan_costs(name, build)
+        costs = per_scan_c_loop(build) if loop == "c" else per_scan_python_loop(name, build)
+        if loop == "c":
+            clock_us = costs["clock_us"]
         target = TARGETS.get(name, 0.0)
         lines.append(
-            f"| {name} | {sim_s:.3f} | {result['scans']} | {wall:.3f} | {sim_s / wall:.1f} "
-            f"| {target:.0f} | {costs['backend_us']:.1f} | {costs['plant_us']:.1f} "
-            f"| {costs['loop_us']:.1f} | {costs['total_us']:.1f} |")
-        if target:
+            f"| {name} | {result.get('loop', loop)} | {sim_s:.3f} | {result['scans']} | {wall:.3f} "
+            f"| {sim_s / wall:.1f} | {target:.0f} | {costs['backend_us']:.2f} | {costs['plant_us']:.2f} "
+            f"| {costs['loop_us']:.2f} | {costs['total_us']:.2f} |")
+        if target and (name, loop) in (("matiec", "c"), ("engine", "python")):
             budget_us = sim_s / target / result["scans"] * 1e6
             met = "meets" if sim_s / wall >= target else "misses"
-            verdicts.append(f"- {name} {met} its {target:.0f}x target: at {target:.0f}x the whole "
-                            f"process may spend {budget_us:.1f} us per scan, start-up included.")
-    if not backends:
-        lines.append("| (no backend available) | | | | | | | | | |")
+            verdicts.append(f"- {name} ({loop} loop) {met} its {target:.0f}x target "
+                            f"({sim_s / wall:.0f}x): at {target:.0f}x the whole process may spend "
+                            f"{budget_us:.1f} us per simulated scan, {sim_s / target * 1e3:.0f} ms in all, "
+                            "start-up included.")
+    if not measured:
+        lines.append("| (no backend available) | | | | | | | | | | |")
     lines += ["", *verdicts]
+    if "matiec" in backends:
+        python_start, split = stage_breakdown(build)
+        total = python_start + sum(split.values())
+        numpy_ms = import_cost("numpy") * 1e3
+        metadata_ms = import_cost("importlib.metadata", PRELOAD) * 1e3
+        lines += [
+            "",
+            "Where a whole `pickarm simulate --rows 16 --backend matiec --json` process spends its "
+            f"time (medians of {RUNS} processes, stages timed inside one process):",
+            "",
+            "| stage | ms |",
+            "|---|---:|",
+            f"| interpreter start-up (`python -c pass`) | {python_start * 1e3:.1f} |",
+            *(f"| {name} | {seconds * 1e3:.1f} |" for name, seconds in split.items()),
+            f"| total | {total * 1e3:.1f} |",
+            "",
+            f"Of the imports, numpy alone takes {numpy_ms:.0f} ms in a fresh interpreter and "
+            f"`importlib.metadata` (the version stamp of the generated file, `codegen/st.py`) "
+            f"{metadata_ms:.0f} ms more once the other modules are loaded; the rest is the modules of `codegen/` and `runner/` (their "
+            "dataclasses and regular expressions) and the standard library they use (dataclasses "
+            "pulls in inspect, the configuration tomllib).",
+        ]
     lines += [
         "",
-        "Per-scan costs come from one in-process tray with the backend's and the plant's calls "
-        "timed separately (the timers add about 0.1 us per call). The loop column is the scan "
-        "loop itself: the operator script, the change recorder and the dictionary traffic "
-        "between backend and plant. The loop, the plant and the process image crossing the "
-        "Python/C boundary each cost microseconds per scan in Python, so a 500x matiec run (about "
-        "2 us per scan for everything) needs the scan loop and the pulse-output model in C, "
-        "with one call from Python per many scans; that is not built (see the runner's notes).",
+        "Per-scan costs. C loop (`runner/fastloop.py`, `runner/csim/`): the program column is the "
+        "matiec-compiled program's scans, the plant column the C gantry with its two pulse "
+        "outputs and the change recorder, both timed inside C; the two include the clock reads "
+        f"({clock_us if clock_us is not None else float('nan'):.2f} us a scan in all, the "
+        "difference between a profiled and an unprofiled run); the loop column is the Python between chunks (the operator "
+        "script and the call into C, once per operator action or Fault/SeqBusy change); the "
+        "total is an unprofiled run. Python loop: the backend's and the plant's calls timed "
+        "separately (the timers add about 0.1 us per call); the loop column is the scan loop "
+        "itself, the operator script, the change recorder and the dictionary traffic.",
         END,
         "",
     ]
@@ -190,6 +363,11 @@ def replace_section(text: str, section: str) -> str:
 
 
 def main() -> int:
+    if len(sys.argv) == 3 and sys.argv[1] == "--stages":
+        print(json.dumps(stages(Path(sys.argv[2]))))
+        return 0
+    from codegen.atomic import write_atomic
+
     section = run()
     print(section, end="")
     path = REPO / "docs" / "benchmarks.md"

@@ -41,6 +41,15 @@ def _stage(path: Path, data: str | bytes) -> str:
     return tmp
 
 
+def os_error_reason(path: Path, exc: OSError) -> str:
+    """The OS error in words a user can act on."""
+    if isinstance(exc, (FileExistsError, NotADirectoryError)):
+        blocker = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+        if blocker is not None:
+            return f"{blocker} is a file, not a directory"
+    return exc.strerror or str(exc)
+
+
 def _discard(tmp: str) -> None:
     try:
         os.unlink(tmp)
@@ -71,7 +80,7 @@ def write_all_atomic(files: dict[Path, str | bytes]) -> list[Path]:
         except OSError as exc:
             for tmp, _ in staged:
                 _discard(tmp)
-            raise PickarmError(f"cannot write {path}: {exc.strerror or exc}") from None
+            raise PickarmError(f"cannot write {path}: {os_error_reason(path, exc)}") from None
     for tmp, path in staged:
         os.replace(tmp, path)
     return [p for _, p in staged]

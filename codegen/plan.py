@@ -319,7 +319,23 @@ def plan(config: Config, method: str | None = None, sections: int | None = None)
     lift = lift_table(config, profile)
     check_frequencies(lift, config.plc.max_pulse_hz)
     tables = CycleTables(lift, t1.table, t2.table, lift.reversed("descent"))
+    check_section_scans(tables, config.plc.scan_time_s)
     return Plan(config, t1, t2, tables, profile)
+
+
+#: The PLC queues one section ahead and the pulse output takes at most one
+#: queued section per scan, so a section must last at least this many scans.
+MIN_SCANS_PER_SECTION = 2
+
+
+def check_section_scans(tables: CycleTables, scan_time_s: float) -> None:
+    """Refuse sections too short for the PLC to queue the next one in time."""
+    shortest = min((d, m.name) for m in tables.moves() for d in m.durations_s)
+    if shortest[0] < MIN_SCANS_PER_SECTION * scan_time_s * (1 - 1e-9):
+        raise PlanningError(
+            f"move {shortest[1]}: a section lasts {shortest[0] * 1e3:.4g} ms, shorter than "
+            f"{MIN_SCANS_PER_SECTION} scans of plc.scan_time_s = {scan_time_s:g} s; "
+            "lower planning.sections or plc.scan_time_s")
 
 
 # -- JSON --------------------------------------------------------------------

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -370,6 +371,9 @@ def export_project(config, plc_dir: Path, method: str | None = None,
                        scan_us=params_from_config(config).scan_us, created=creation_time())
     data = to_bytes(build_project(units, info))
     schema = load_schema()
-    if schema is not None:
+    if schema is None:
+        print(f"pickarm: warning: PLCopen schema not found ({DEFAULT_XSD}; set PLCOPEN_XSD): "
+              "the XML was not validated", file=sys.stderr)
+    else:
         validate(data, schema)
     return data

@@ -12,8 +12,9 @@ from .atomic import write_all_atomic, write_atomic
 DEFAULT_ST_DIR = Path("plc/generated")
 #: Where ``pickarm xml`` writes when no --out is given.
 DEFAULT_XML = Path("build/pickarm.xml")
-#: The hand-written ST sources ``pickarm xml`` exports.
-DEFAULT_PLC_DIR = Path("plc")
+#: The hand-written ST sources ``pickarm xml`` exports: the program that ships
+#: with pickarm, wherever the command is run from (as ``pickarm simulate``).
+DEFAULT_PLC_DIR = Path(__file__).resolve().parent.parent / "plc"
 
 
 def _load(args: argparse.Namespace):

@@ -30,9 +30,7 @@ VAR_INPUT
     ScanUs  : UDINT;    (* task interval, microseconds (PA_PARAMS.ScanUs), latched on Execute *)
     Count   : UDINT;    (* pulse output: pulses since Enable rose *)
     Running : BOOL;     (* pulse output: emitting *)
-END_VAR
-VAR_IN_OUT
-    Table : PA_AXIS_TABLE;  (* copied on the Execute edge; later changes do not affect the move *)
+    Table   : PA_AXIS_TABLE;  (* latched on the Execute edge: it need only be given with that edge *)
 END_VAR
 VAR_OUTPUT
     Done           : BOOL;

@@ -25,10 +25,8 @@ VAR_INPUT
     XRunning : BOOL;
     YCount   : UDINT;
     YRunning : BOOL;
-END_VAR
-VAR_IN_OUT
-    X : PA_AXIS_TABLE;
-    Y : PA_AXIS_TABLE;
+    X        : PA_AXIS_TABLE;  (* latched on the Execute edge: they need only be given with that edge *)
+    Y        : PA_AXIS_TABLE;
 END_VAR
 VAR_OUTPUT
     Done           : BOOL;
@@ -93,13 +91,16 @@ IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
         Busy := TRUE;
         Run := TRUE;
         Rev := Reverse;
+        (* the axes latch their tables on the rising edge of Run, which is now *)
+        AxisX.Table := X;
+        AxisY.Table := Y;
     END_IF;
 END_IF;
 
 AxisX(Execute := Run, Reverse := Rev, Abort := Abort OR Stopping, Reset := Reset,
-      ScanUs := ScanUs, Count := XCount, Running := XRunning, Table := X);
+      ScanUs := ScanUs, Count := XCount, Running := XRunning);
 AxisY(Execute := Run, Reverse := Rev, Abort := Abort OR Stopping, Reset := Reset,
-      ScanUs := ScanUs, Count := YCount, Running := YRunning, Table := Y);
+      ScanUs := ScanUs, Count := YCount, Running := YRunning);
 
 IF Busy THEN
     IF AxisX.Error THEN

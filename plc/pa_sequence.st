@@ -21,9 +21,8 @@ VAR_INPUT
     YCount        : UDINT;
     RowsRequest   : INT;     (* rows to run, 1..Params.Rows; 0 = a full tray *)
     TrayTimeoutUs : UDINT := 5000000;  (* longest tray advance before a fault *)
-END_VAR
-VAR_IN_OUT
-    Params   : PA_PARAMS;
+    (* The tables are kept between calls: give them once, before the first
+       Execute edge (an FB's inputs hold their last value), not every scan. *)
     LiftX    : PA_AXIS_TABLE;
     LiftY    : PA_AXIS_TABLE;
     Arc1X    : PA_AXIS_TABLE;
@@ -32,6 +31,9 @@ VAR_IN_OUT
     Arc2Y    : PA_AXIS_TABLE;
     DescentX : PA_AXIS_TABLE;
     DescentY : PA_AXIS_TABLE;
+END_VAR
+VAR_IN_OUT
+    Params   : PA_PARAMS;
 END_VAR
 VAR_OUTPUT
     Done           : BOOL;
@@ -89,6 +91,7 @@ VAR
     Cause      : WORD;      (* safety input now tripped, 0 = none *)
     NewFault   : WORD;
     Mv         : PA_Move2;
+    MvExecWas  : BOOL;      (* MvExec of the scan before: its rising edge is where Mv latches its tables *)
     StartEdge  : R_TRIG;
     StopEdge   : R_TRIG;
     ResetEdge  : R_TRIG;
@@ -189,24 +192,27 @@ END_IF;
    Execute is low in a step's first scan, so that consecutive move steps
    (lift, arc out) each give it a fresh rising edge. *)
 MvExec := MoveStep AND Busy AND NOT Entry;
-CASE MoveSel OF
-    1:
-        Mv(Execute := MvExec, Reverse := FALSE, Abort := Error OR NewFault <> 16#0000,
-           Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
-           YCount := YCount, YRunning := YRunning, X := LiftX, Y := LiftY);
-    2, 3:
-        Mv(Execute := MvExec, Reverse := MoveSel = 3, Abort := Error OR NewFault <> 16#0000,
-           Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
-           YCount := YCount, YRunning := YRunning, X := Arc1X, Y := Arc1Y);
-    4, 5:
-        Mv(Execute := MvExec, Reverse := MoveSel = 5, Abort := Error OR NewFault <> 16#0000,
-           Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
-           YCount := YCount, YRunning := YRunning, X := Arc2X, Y := Arc2Y);
-ELSE
-    Mv(Execute := MvExec, Reverse := FALSE, Abort := Error OR NewFault <> 16#0000,
-       Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
-       YCount := YCount, YRunning := YRunning, X := DescentX, Y := DescentY);
-END_CASE;
+IF MvExec AND NOT MvExecWas THEN
+    (* Mv latches its tables with this edge: hand over the selected move's *)
+    CASE MoveSel OF
+        1:
+            Mv.X := LiftX;
+            Mv.Y := LiftY;
+        2, 3:
+            Mv.X := Arc1X;
+            Mv.Y := Arc1Y;
+        4, 5:
+            Mv.X := Arc2X;
+            Mv.Y := Arc2Y;
+    ELSE
+        Mv.X := DescentX;
+        Mv.Y := DescentY;
+    END_CASE;
+END_IF;
+Mv(Execute := MvExec, Reverse := MoveSel = 3 OR MoveSel = 5, Abort := Error OR NewFault <> 16#0000,
+   Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
+   YCount := YCount, YRunning := YRunning);
+MvExecWas := MvExec;
 
 (* Step actions and their ends. *)
 IF Busy AND NewFault = 16#0000 THEN

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import math
 import os
 import re
@@ -100,8 +101,11 @@ def strip_comments(text: str) -> str:
     """``text`` with comments and string literals blanked, line breaks kept,
     so that positions and line numbers still match the original."""
     def blank(match: re.Match) -> str:
-        return re.sub(r"[^\n]", " ", match.group(0))
+        return _NOT_NEWLINE.sub(" ", match.group(0))
     return _STRING.sub(blank, _COMMENT.sub(blank, text))
+
+
+_NOT_NEWLINE = re.compile(r"[^\n]")
 
 
 @dataclass(frozen=True)
@@ -125,6 +129,13 @@ def read_unit(path: Path) -> SourceUnit:
         raise PickarmError(f"{path}: PLC source missing") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise PickarmError(f"{path}: cannot read PLC source: {exc}") from None
+    return _index_unit(Path(path), text)
+
+
+@functools.lru_cache(maxsize=64)
+def _index_unit(path: Path, text: str) -> SourceUnit:
+    """The index of one source text; memoised, because a load reads every
+    source twice (the build, then the I/O map) and only the text matters."""
     code = strip_comments(text)
     config = _CONFIGURATION.search(code)
     if config:
@@ -136,7 +147,7 @@ def read_unit(path: Path) -> SourceUnit:
     declares = frozenset({name.upper() for _, name in pous} | types)
     return SourceUnit(Path(path), text, declares,
                       tuple(name for kind, name in pous if kind == "PROGRAM"),
-                      frozenset(m.upper() for m in _IDENT.findall(code)),
+                      frozenset(map(str.upper, set(_IDENT.findall(code)))),
                       types_only=not pous and bool(types))
 
 
@@ -423,13 +434,73 @@ def _cached_digest(path: str, size: int, mtime_ns: int) -> str:
     return digest.hexdigest()
 
 
-def matiec_identity(matiec: Matiec) -> str:
-    """A digest of the iec2c binary and the library it compiles against."""
-    digest = hashlib.sha256(_file_digest(matiec.iec2c).encode())
+def _stamp(path: Path) -> str:
+    """What identifies a file's version without reading it: path, size, mtime."""
+    stat = path.stat()
+    return f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}"
+
+
+class ToolMemo:
+    """The tools' identities remembered across processes, in ``tools.json``
+    beside the build cache (``$XDG_CACHE_HOME/pickarm/``, else
+    ``.cache/pickarm/``; they describe the machine, not one cache), keyed by
+    the files' stamps (:func:`_stamp`).  Hashing iec2c
+    and its library and running ``gcc --version`` cost ~20 ms, more than a
+    warm simulation's scan loop; with the memo a warm start only stats them.
+    An unreadable or unwritable memo is ignored (the identities are then
+    computed as without it)."""
+
+    FILE = "tools.json"
+
+    def __init__(self, root: Path) -> None:
+        self.path = Path(root) / self.FILE
+        try:
+            data = json.loads(self.path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            data = {}
+        self._data: dict[str, str] = data if isinstance(data, dict) else {}
+        self._dirty = False
+
+    def get(self, key: str, compute) -> str:
+        value = self._data.get(key)
+        if not isinstance(value, str):
+            value = compute()
+            self._data[key] = value
+            self._dirty = True
+        return value
+
+    def save(self) -> None:
+        if not self._dirty:
+            return
+        from codegen.atomic import write_atomic
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            write_atomic(self.path, json.dumps(self._data, sort_keys=True, indent=0) + "\n")
+            self._dirty = False
+        except (OSError, PickarmError):
+            pass
+
+
+def _matiec_files(matiec: Matiec) -> list[Path]:
+    files = [matiec.iec2c]
     for folder in (matiec.lib, matiec.c_include):
-        for path in sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in (".txt", ".h")):
+        files += sorted(p for p in folder.iterdir() if p.is_file() and p.suffix in (".txt", ".h"))
+    return files
+
+
+def matiec_identity(matiec: Matiec, memo: ToolMemo | None = None) -> str:
+    """A digest of the iec2c binary and the library it compiles against."""
+    files = _matiec_files(matiec)
+
+    def compute() -> str:
+        digest = hashlib.sha256(_file_digest(files[0]).encode())
+        for path in files[1:]:
             digest.update(f"{path.name}:{_file_digest(path)}\n".encode())
-    return digest.hexdigest()
+        return digest.hexdigest()
+    if memo is None:
+        return compute()
+    stamps = hashlib.sha256("\n".join(map(_stamp, files)).encode()).hexdigest()
+    return memo.get(f"matiec {stamps}", compute)
 
 
 def find_cc() -> str:
@@ -441,9 +512,15 @@ def find_cc() -> str:
     return found
 
 
-@functools.lru_cache(maxsize=8)
-def cc_identity(cc: str) -> str:
+def cc_identity(cc: str, memo: ToolMemo | None = None) -> str:
     """The compiler's version banner, part of the cache key."""
+    if memo is None:
+        return _cc_banner(cc)
+    return memo.get(f"cc {_stamp(Path(cc))}", lambda: _cc_banner(cc))
+
+
+@functools.lru_cache(maxsize=8)
+def _cc_banner(cc: str) -> str:
     try:
         done = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
     except OSError as exc:
@@ -467,8 +544,9 @@ def csim_identity() -> str:
     return digest.hexdigest()
 
 
-def build_key(program_text: str, matiec: Matiec, cc: str) -> str:
-    parts = [f"glue {GLUE_VERSION}", matiec_identity(matiec), cc_identity(cc),
+def build_key(program_text: str, matiec: Matiec, cc: str, memo: ToolMemo | None = None) -> str:
+    """The cache key of a build: everything that can change the library."""
+    parts = [f"glue {GLUE_VERSION}", matiec_identity(matiec, memo), cc_identity(cc, memo),
              " ".join(CFLAGS + LDFLAGS), csim_identity(), program_text]
     return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:32]
 
@@ -569,7 +647,9 @@ def build(sources: Sequence[Path], scan_time_s: float, matiec: Matiec,
     text, lines, name = prepare(sources, scan_time_s, program)
     cc = find_cc()
     root = Path(cache) if cache is not None else cache_root()
-    final = root / build_key(text, matiec, cc)
+    memo = ToolMemo(cache_root().parent)
+    final = root / build_key(text, matiec, cc, memo)
+    memo.save()
     if _complete(final):
         located = parse_located((final / LOCATED_FILE).read_text(encoding="utf-8", errors="replace"))
         return BuiltProgram(final, name, tuple(located))

@@ -164,12 +164,10 @@ def _quiet_scans(operator, k: int, dt: float) -> int | None:
     (None: no scripted action is pending).  While a button is held the
     operator acts every scan.  The operator's reactions to Fault and SeqBusy
     are covered by the C loop ending a chunk when either changes."""
-    if operator._hold:
+    if operator.holding:
         return 1
-    pending = [at for at in (operator._stop_at, operator._reset_at, operator._start_at) if at is not None]
-    if not pending:
-        return None
-    return min(_first_scan_at(at, k, dt) for at in pending) - k
+    at = operator.next_action_s()
+    return None if at is None else _first_scan_at(at, k, dt) - k
 
 
 # ---------------------------------------------------------------- the run
@@ -186,6 +184,10 @@ def _bind(lib: ctypes.CDLL, backend) -> None:
     lib.pa_sim_changes.restype = ctypes.c_void_p
     lib.pa_sim_gantry.restype = ctypes.POINTER(_Gantry)
     lib.pa_sim_free.restype = None
+    lib.pa_sim_profile.argtypes = [ctypes.c_int]
+    lib.pa_sim_profile.restype = None
+    lib.pa_sim_profile_ns.argtypes = [ctypes.c_int]
+    lib.pa_sim_profile_ns.restype = ctypes.c_longlong
     for fn, mirror in (("pa_sim_sizeof_gantry", _Gantry), ("pa_sim_sizeof_params", _SimParams),
                        ("pa_sim_sizeof_fault", _Fault)):
         getattr(lib, fn).restype = ctypes.c_ulong
@@ -231,10 +233,14 @@ def _params(plant: Gantry, dt: float, settle_s: float) -> _SimParams:
 
 
 def run_fast_loop(backend, plant: Gantry, operator, scan_time_s: float, cap_s: float,
-                  progress=None):
+                  progress=None, profile: dict | None = None):
     """:func:`runner.simulate.run_loop` with the loop in C: the same stop
     conditions, the same RunRecord, and ``plant`` left as the Python loop
-    would leave it.  Call only when :func:`unsupported_reason` is None."""
+    would leave it.  Call only when :func:`unsupported_reason` is None.
+
+    ``profile``, when given, receives ``program_s`` and ``plant_s``: the time
+    spent in the program's scans and in the plant with the recorder, measured
+    in C (two clock reads a scan, so only for benchmarks)."""
     from .simulate import SETTLE_AFTER_FAULT_S, Recorder, RunRecord
 
     lib = backend.library
@@ -245,6 +251,7 @@ def run_fast_loop(backend, plant: Gantry, operator, scan_time_s: float, cap_s: f
     if not lib.pa_sim_init(ctypes.byref(_params(plant, dt, SETTLE_AFTER_FAULT_S)), faults,
                            len(plant._pending)):
         raise RuntimeError("pa_sim_init refused the plant")
+    lib.pa_sim_profile(profile is not None)
     fault = busy = False
     reason = "time cap"
     op_last = None
@@ -273,12 +280,15 @@ def run_fast_loop(backend, plant: Gantry, operator, scan_time_s: float, cap_s: f
         wall = time.perf_counter() - wall0
         if lib.pa_sim_oom():
             raise MemoryError("the closed C loop ran out of memory for its logs")
+        if profile is not None:
+            profile["program_s"] = lib.pa_sim_profile_ns(0) * 1e-9
+            profile["plant_s"] = lib.pa_sim_profile_ns(1) * 1e-9
         recorder = _recorder(lib, Recorder())
         _copy_plant(lib.pa_sim_gantry().contents, plant, labels)
     finally:
         lib.pa_sim_free()
     backend.sync_inputs_from_image()
-    return RunRecord(k, k * dt, wall, reason, recorder, operator)
+    return RunRecord(k, k * dt, wall, reason, recorder, operator, loop="c")
 
 
 # ---------------------------------------------------------------- results back to Python

@@ -11,6 +11,10 @@ Scan semantics (the same as the embedded engine): the input image is written
 into the program's located variables, the task runs once at the current PLC
 time (``config_run__``), then the time advances by the task interval.  PLC time
 starts at 0 at :meth:`load` and at :meth:`reset`.
+
+The same library also holds the closed scan loop and the C gantry
+(:mod:`runner.fastloop`), which run many scans per call without leaving C;
+:attr:`MatiecBackend.signal_fields` tells it where each signal sits in the images.
 """
 
 from __future__ import annotations

@@ -52,18 +52,31 @@ class Reference:
     #: the plan's section 5.3 count per cycle (one row): start events, and starts per motor
     plan_start_events: int | None = None
     plan_motor_starts: dict[str, int] | None = None
+    #: MoveId -> where the move should leave the carriage, in steps from the
+    #: pick point: the geometry's target, which a table that loses pulses
+    #: (method "paper") misses even when the PLC plays it perfectly
+    targets: dict[int, tuple[int, int]] | None = None
 
     @classmethod
     def from_tables(cls, tables, circle1, circle2, steps_per_m: float,
                     home_steps: tuple[int, int], scan_time_s: float,
                     plan_start_events: int | None = None,
-                    plan_motor_starts: dict[str, int] | None = None) -> "Reference":
+                    plan_motor_starts: dict[str, int] | None = None,
+                    targets: dict[int, tuple[int, int]] | None = None) -> "Reference":
         """MoveIds 1-6 from the four tables of a cycle, the returns reversed."""
         moves = {1: tables.lift, 2: tables.arc1, 3: tables.arc1.reversed(),
                  4: tables.arc2, 5: tables.arc2.reversed(), 6: tables.descent}
         circles = {2: circle1, 3: circle1, 4: circle2, 5: circle2}
         return cls(moves, circles, steps_per_m, home_steps, scan_time_s, plan_start_events,
-                   plan_motor_starts)
+                   plan_motor_starts, targets)
+
+
+def move_targets(home_steps: tuple[int, int], drop1_steps: int, drop2_steps: int) -> dict[int, tuple[int, int]]:
+    """Where each MoveId should end, in steps: home is above the pick point at
+    the tray mouth, the drops at tray-mouth height, the pick point the origin."""
+    hx, hy = home_steps
+    return {1: (hx, hy), 2: (drop1_steps, hy), 3: (hx, hy), 4: (drop2_steps, hy),
+            5: (hx, hy), 6: (hx, 0)}
 
 
 @dataclass(frozen=True)
@@ -80,7 +93,8 @@ class MoveWindow:
 class AxisMetrics:
     pulses: int                 # pulses the output emitted in the move
     planned_pulses: int
-    endpoint_error: int         # steps, carriage against the nominal position
+    endpoint_error: int         # steps, carriage against where the table leaves it
+    target_error: int | None    # steps, carriage against the geometry's target
     starts: int                 # standstill -> running
     planned_starts: int
     max_drift_s: float          # largest |section end - planned boundary|
@@ -119,6 +133,7 @@ class Totals:
     planned_starts: dict[str, int]
     endpoint_error: dict[str, int]
     max_endpoint_error: dict[str, int]
+    max_target_error: dict[str, int | None]
     path_max_m: float | None
     path_rms_m: float | None
     table8: list[tuple[float, float]] | None
@@ -275,6 +290,9 @@ def move_metrics(windows: list[MoveWindow], x_log: PulseTrainLog, y_log: PulseTr
             starts = int(np.count_nonzero((a.starts >= w.t_start_s - 1e-9) & (a.starts < t_end)))
             axes.append(AxisMetrics(pulses=i1 - i0, planned_pulses=planned,
                                     endpoint_error=int(a.positions[i1]) - nominal[k],
+                                    target_error=(int(a.positions[i1]) - ref.targets[w.move_id][k]
+                                                  if ref.targets and w.move_id in ref.targets
+                                                  else None),
                                     starts=starts, planned_starts=planned_runs(segs),
                                     max_drift_s=drift, max_gap_ratio=gap))
         duration = (last_pulse - t0) if math.isfinite(last_pulse) else 0.0
@@ -319,6 +337,9 @@ def totals(moves: list[MoveMetrics], ref: Reference) -> Totals:
                         "y": moves[-1].y.endpoint_error if moves else 0},
         max_endpoint_error={"x": worst((abs(m.x.endpoint_error) for m in moves), 0),
                             "y": worst((abs(m.y.endpoint_error) for m in moves), 0)},
+        max_target_error={a: worst((abs(getattr(m, a).target_error) for m in moves
+                                    if getattr(m, a).target_error is not None), None)
+                          for a in ("x", "y")},
         path_max_m=worst((m.path_max_m for m in arcs), None) if arcs else None,
         path_rms_m=rms,
         table8=table8,

@@ -29,7 +29,8 @@ from codegen.errors import PickarmError
 from .backend import PlcBackend, program_sources, select_backend
 from .gantry import Fault, Gantry, GantryParams
 from .iomap import check_required, read_iomap
-from .metrics import MoveMetrics, MoveWindow, Reference, Totals, move_metrics, totals
+from .metrics import (MoveMetrics, MoveWindow, Reference, Totals, move_metrics, move_targets,
+                      totals)
 from .plant import Plant
 from .trace import TraceWriter
 
@@ -110,6 +111,18 @@ class Operator:
         self.presses.append((t, button))
 
     @property
+    def holding(self) -> bool:
+        """A push button is held: the operator's inputs change from scan to scan."""
+        return bool(self._hold)
+
+    def next_action_s(self) -> float | None:
+        """The time of the earliest scripted press still to come (Stop, Reset,
+        Start), None when none is scheduled.  Between now and then the
+        operator only reacts to the PLC's Fault and SeqBusy outputs."""
+        pending = [t for t in (self._stop_at, self._reset_at, self._start_at) if t is not None]
+        return min(pending) if pending else None
+
+    @property
     def waiting_to_restart(self) -> bool:
         return self._reset_at is not None or self._start_at is not None
 
@@ -175,6 +188,7 @@ class RunRecord:
     stop_reason: str            # "done", "stopped", "fault", "time cap"
     recorder: Recorder
     operator: Operator
+    loop: str = "python"        # "python" (run_loop) or "c" (runner.fastloop)
 
 
 def run_loop(backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s: float,
@@ -241,6 +255,35 @@ def run_loop(backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s:
     return RunRecord(k, k * dt, wall, reason, recorder, operator)
 
 
+LOOPS = ("auto", "python", "c")
+
+
+def check_loop(loop: str, backend_name: str, traced: bool) -> None:
+    """Refuse a scan loop that cannot run, before anything is built."""
+    if loop not in LOOPS:
+        raise PickarmError(f"unknown scan loop {loop!r} (choose from {', '.join(LOOPS)})")
+    if loop == "c" and backend_name != "matiec":
+        raise PickarmError(f"scan loop c: the closed C loop runs on the matiec backend only, not {backend_name}")
+    if loop == "c" and traced:
+        raise PickarmError("scan loop c: a trace is written by the Python loop (drop --trace or use --loop python)")
+
+
+def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s: float,
+              cap_s: float, trace: TraceWriter | None = None, progress=None) -> RunRecord:
+    """Run the scans with the loop asked for: ``python`` is :func:`run_loop`,
+    ``c`` the closed loop in C of :mod:`runner.fastloop` (matiec backend, the
+    gantry, no trace; the same results), ``auto`` the C loop where it can run."""
+    check_loop(loop, backend.name, trace is not None)
+    if loop != "python" and backend.name == "matiec":
+        from .fastloop import run_fast_loop, unsupported_reason
+        reason = unsupported_reason(backend, plant, trace)
+        if reason is None:
+            return run_fast_loop(backend, plant, operator, scan_time_s, cap_s, progress)
+        if loop == "c":
+            raise PickarmError(f"scan loop c: {reason}")
+    return run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress)
+
+
 # ---------------------------------------------------------------- building
 
 def write_tables(plan, out_dir: Path) -> Path:
@@ -253,7 +296,13 @@ def write_tables(plan, out_dir: Path) -> Path:
     header = header_for(plan.tables, config_sha256(config), config.planning.method)
     text = render_tables(plan.tables, header, params_from_config(config),
                          float(config.plc.max_pulse_hz))
-    return write_atomic(Path(out_dir) / TABLES_FILE, text)
+    path = Path(out_dir) / TABLES_FILE
+    try:
+        if path.read_text(encoding="utf-8") == text:
+            return path                 # unchanged: no rewrite (a warm start touches nothing)
+    except (OSError, UnicodeDecodeError):
+        pass
+    return write_atomic(path, text)
 
 
 def reference_from_plan(plan) -> Reference:
@@ -261,10 +310,13 @@ def reference_from_plan(plan) -> Reference:
     config = plan.config
     params = GantryParams.from_config(config)
     timing = plan.trajectory1.timing        # section 5.3, per cycle (one row)
+    spm = params.steps_per_m
+    targets = move_targets(params.home_steps(), round(config.geometry.drop1_x_m * spm),
+                           round(config.geometry.drop2_x_m * spm))
     return Reference.from_tables(plan.tables, plan.trajectory1.circle, plan.trajectory2.circle,
-                                 params.steps_per_m, params.home_steps(),
+                                 spm, params.home_steps(),
                                  float(config.plc.scan_time_s), timing.start_stops_planned,
-                                 dict(timing.motor_starts_planned))
+                                 dict(timing.motor_starts_planned), targets)
 
 
 def cycle_time_estimate_s(plan, rows: int) -> float:
@@ -293,6 +345,7 @@ class SimOptions:
     progress: bool = False
     plc_dir: Path = PLC_DIR
     build_dir: Path = BUILD_DIR / "sim"
+    loop: str = "auto"                      # "auto" | "python" | "c" (see scan_loop)
 
 
 @dataclass
@@ -349,6 +402,7 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
                             [s.name for s in iomap.outputs])
     bar = None
     try:
+        check_loop(options.loop, backend.name, trace is not None)
         backend.load(prepare_program(plan, plc_dir, options.build_dir), dt)
         estimate = cycle_time_estimate_s(plan, rows)
         cap = options.cap_s if options.cap_s is not None else 1.5 * estimate + 2.0
@@ -360,7 +414,7 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
         operator = Operator(rows, reset_after_s=options.reset_after_fault_s,
                             stop_s=options.stop_s, resume_after_s=options.resume_after_s)
         bar = _progress_bar(estimate, dt, options.progress)
-        record = run_loop(backend, plant, operator, dt, cap, trace, bar)
+        record = scan_loop(options.loop, backend, plant, operator, dt, cap, trace, bar)
     except BaseException:
         if trace is not None:
             trace.discard()

@@ -56,6 +56,9 @@ def register(subparsers) -> None:
                      help="with --stop-at: press Start S seconds after the halt to resume")
     sub.add_argument("--plc", metavar="DIR", help="PLC program directory (default: the repo's plc/)")
     sub.add_argument("--build", metavar="DIR", help="build directory (default: build/sim)")
+    sub.add_argument("--loop", choices=("auto", "python", "c"), default="auto",
+                     help="scan loop: c = the closed loop in C (matiec backend, no --trace), "
+                          "python = the reference loop; auto (default) takes c where it can")
     sub.add_argument("--json", action="store_true", help="print the results as one JSON object")
     sub.set_defaults(func=cmd_simulate)
 
@@ -97,7 +100,8 @@ def _options(args, config, trace: Path | None):
         raise PickarmError("--resume-after needs --stop-at")
     return SimOptions(rows=args.rows, backend=args.backend, faults=faults, trace=trace,
                       reset_after_fault_s=args.reset_after, stop_s=args.stop_at,
-                      resume_after_s=args.resume_after, progress=not args.json, **extra)
+                      resume_after_s=args.resume_after, progress=not args.json, loop=args.loop,
+                      **extra)
 
 
 def _load(args):
@@ -157,6 +161,7 @@ def result_json(result) -> dict:
         "wall_s": result.record.wall_s,
         "real_time_factor": to_jsonable(result.real_time_factor),
         "stop_reason": result.record.stop_reason,
+        "loop": result.record.loop,
         "moves": moves,
         "totals": to_jsonable(result.totals),
         "faults": fault_names(result),
@@ -178,7 +183,8 @@ def format_result(result) -> str:
     rtf = result.real_time_factor
     lines = [
         f"backend {result.backend}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
-        f"{result.scan_time_s * 1e3:g} ms, wall {r.wall_s:.3f} s, {rtf:.1f}x real time",
+        f"{result.scan_time_s * 1e3:g} ms, wall {r.wall_s:.3f} s, {rtf:.1f}x real time"
+        f" ({r.loop} scan loop)",
         f"rows {result.rows}, ended: {r.stop_reason}",
         "",
         "  #  move          row  duration  planned   diff ms  drift ms  gap/T  starts X/Y"
@@ -202,7 +208,8 @@ def format_result(result) -> str:
         f"{_per_axis(t.plan_motor_starts)} for {t.rows} rows); start events {t.start_events} "
         f"(section 5.3: {t.plan_start_events})",
         f"endpoint error at the end: X {t.endpoint_error['x']} Y {t.endpoint_error['y']} pulses "
-        f"(largest X {t.max_endpoint_error['x']} Y {t.max_endpoint_error['y']})",
+        f"(largest X {t.max_endpoint_error['x']} Y {t.max_endpoint_error['y']}; against the "
+        f"geometry's targets, largest X {t.max_target_error['x']} Y {t.max_target_error['y']})",
         f"path deviation from the planned circle: max {_mm(t.path_max_m, 1)} mm, RMS {_mm(t.path_rms_m, 1)} mm",
         f"largest gap at a section change: {t.max_gap_ratio:.3f} local pulse periods",
     ]

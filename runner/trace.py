@@ -15,6 +15,7 @@ import os
 import tempfile
 from pathlib import Path
 
+from codegen.atomic import os_error_reason
 from codegen.errors import PickarmError
 
 #: Leading columns; the signal columns follow in I/O-map order.
@@ -42,7 +43,7 @@ class TraceWriter:
             fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
                                              dir=self.path.parent)
         except OSError as exc:
-            raise PickarmError(f"cannot write trace {self.path}: {exc.strerror or exc}") from None
+            raise PickarmError(f"cannot write trace {self.path}: {os_error_reason(self.path, exc)}") from None
         self._fh = os.fdopen(fd, "w", encoding="utf-8", newline="")
         self._csv = csv.writer(self._fh, lineterminator="\n")
         self._csv.writerow([TIME_COLUMN, *self.inputs, *self.outputs, *POSITION_COLUMNS])
@@ -61,7 +62,7 @@ class TraceWriter:
             os.replace(self._tmp, self.path)
         except OSError as exc:
             self.discard()
-            raise PickarmError(f"cannot write trace {self.path}: {exc.strerror or exc}") from None
+            raise PickarmError(f"cannot write trace {self.path}: {os_error_reason(self.path, exc)}") from None
         return self.path
 
     def discard(self) -> None:

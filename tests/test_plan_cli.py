@@ -183,3 +183,15 @@ def test_a_lengthened_move_says_so_under_its_time_law(capsys):
         lengthened = abs(traj.sections[-1].t_end_s - traj.x_profile.total_s) > 1e-9
         assert ("sections lengthened to" in text) == lengthened
     assert "sections lengthened to 2.80500 s" in blocks[1]
+
+
+def test_sections_shorter_than_two_scans_are_refused(tmp_path, capsys):
+    """The PLC queues one section ahead and the pulse output takes one queued
+    section per scan: a section under two scans cannot be played seamlessly."""
+    cfg = tmp_path / "slow_scan.toml"
+    cfg.write_text("[plc]\nscan_time_s = 0.25\n", encoding="utf-8")
+    assert main(["plan", "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "shorter than 2 scans of plc.scan_time_s" in err
+    # 255 sections at the default 1 ms scan: the shortest (lift) section is ~3.9 ms
+    assert main(["plan", "--sections", "255"]) == 0

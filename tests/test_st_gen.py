@@ -321,6 +321,7 @@ def test_unwritable_out_is_one_line_exit_2_and_leaves_nothing(tmp_path, capsys):
     assert main(["st", "--out", str(blocker)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("pickarm: error: cannot write") and err.count("\n") == 1
+    assert f"{blocker} is a file, not a directory" in err
     assert blocker.read_text() == "not a directory"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 

@@ -69,15 +69,21 @@ IF NOT Loaded THEN
     Loaded := PA_LoadArc2(X := Arc2X, Y := Arc2Y) AND Loaded;
     Loaded := PA_LoadDescent(X := DescentX, Y := DescentY) AND Loaded;
     Loaded := PA_LoadParams(P := Params) AND Loaded;
+    (* hand the tables to the sequence once: it keeps them between calls *)
+    Seq.LiftX := LiftX;
+    Seq.LiftY := LiftY;
+    Seq.Arc1X := Arc1X;
+    Seq.Arc1Y := Arc1Y;
+    Seq.Arc2X := Arc2X;
+    Seq.Arc2Y := Arc2Y;
+    Seq.DescentX := DescentX;
+    Seq.DescentY := DescentY;
 END_IF;
 
 Seq(Execute := Start, Stop := Stop, Reset := Reset,
     EStopOk := EStopOk, XLimitOk := XLimitOk, YLimitOk := YLimitOk, TrayDone := TrayDone,
     XRunning := XRunning, YRunning := YRunning, XCount := XCount, YCount := YCount,
-    RowsRequest := RowsRequest,
-    Params := Params,
-    LiftX := LiftX, LiftY := LiftY, Arc1X := Arc1X, Arc1Y := Arc1Y,
-    Arc2X := Arc2X, Arc2Y := Arc2Y, DescentX := DescentX, DescentY := DescentY);
+    RowsRequest := RowsRequest, Params := Params);
 
 XEnable := Seq.XEnable;
 XFreq := Seq.XFreq;

@@ -16,6 +16,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "plant.h"
 
@@ -66,7 +67,15 @@ static struct {
     int has_last;
     int32_t last[PA_RECORD_KEYS];
     int oom;
+    int profile;                /* time the program and the plant (benchmarks) */
+    int64_t program_ns, plant_ns;
 } sim;
+
+static int64_t now_ns(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
 
 /* -- image access ---------------------------------------------------------- */
 
@@ -159,6 +168,7 @@ PA_API int pa_sim_init(const pa_sim_params *p, const pa_fault *faults, int n_fau
     sim.has_fault_end = 0;
     sim.has_last = 0;
     sim.oom = 0;
+    sim.program_ns = sim.plant_ns = 0;
     pa_plant_inputs in;
     pa_gantry_inputs(&sim.g, 0.0, &in);
     write_plant_inputs(&in);
@@ -183,12 +193,19 @@ PA_API int pa_sim_run(long n_max, int waiting_to_restart, int halted_for_good) {
     pa_plant_inputs in;
     for (long j = 0; j < n_max; j++) {
         double t = (double)sim.k * dt;
+        int64_t t0 = sim.profile ? now_ns() : 0;
         pa_scan();
+        int64_t t1 = sim.profile ? now_ns() : 0;
         record(t);
         read_registers(O_X, &x);
         read_registers(O_Y, &y);
         pa_gantry_apply(&sim.g, &x, &y, out_bool(O_GRIPPER), out_bool(O_TRAY_ADVANCE), t, dt, &in);
         write_plant_inputs(&in);
+        if (sim.profile) {
+            int64_t t2 = now_ns();
+            sim.program_ns += t1 - t0;
+            sim.plant_ns += t2 - t1;
+        }
         sim.k++;
         int was_fault = sim.fault, was_busy = sim.busy;
         sim.fault = out_bool(O_FAULT);
@@ -210,6 +227,12 @@ PA_API int pa_sim_run(long n_max, int waiting_to_restart, int halted_for_good) {
     }
     return PA_RUN_CHUNK;
 }
+
+/* Time the program's scans and the plant's intervals of the runs to come
+   (two clock reads a scan; for bench/sim_bench.py). */
+PA_API void pa_sim_profile(int on) { sim.profile = on; }
+/* Nanoseconds spent in the program (which = 0) or the plant with its recorder (1). */
+PA_API long long pa_sim_profile_ns(int which) { return which ? sim.plant_ns : sim.program_ns; }
 
 /* -- results -------------------------------------------------------------- */
 

@@ -174,11 +174,6 @@ class EngineBackend(PlcBackend):
         obj = self.read(".".join(parts[:-1])) if len(parts) > 1 else self._loaded().instance
         setattr(obj, parts[-1].upper(), value)
 
-    @property
-    def python_source(self) -> str:
-        """The generated Python, for inspection."""
-        return self._loaded().source
-
     def _loaded(self) -> CompiledProgram:
         if self._program is None:
             raise PickarmError("engine: no program loaded (call load first)")

@@ -67,22 +67,6 @@ def parse_text(text: str, filename: str):
         raise PickarmError(f"{where}: ST syntax error: {first}")
     return result.transform()
 
-
-def parse_file(path: Path, *, use_cache: bool = True):
-    """The blark ``SourceCode`` of one ST file, from the cache when it is warm.
-
-    Returns ``(source_code, from_cache)``.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PickarmError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise PickarmError(f"{path}: not UTF-8 text") from None
-    return parse_text_cached(text, str(path), use_cache=use_cache)
-
-
 def parse_text_cached(text: str, filename: str, *, use_cache: bool = True):
     """:func:`parse_text` through the cache; returns ``(source_code, from_cache)``."""
     entry = cache_dir() / f"{cache_key(text)}.pickle"

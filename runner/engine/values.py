@@ -37,10 +37,6 @@ class Elementary:
     bits: int = 0
     signed: bool = False
 
-    @property
-    def is_numeric(self) -> bool:
-        return self.kind in ("int", "real")
-
 
 def _int(name: str, bits: int, signed: bool) -> Elementary:
     return Elementary(name, "int", bits, signed)
@@ -209,10 +205,6 @@ def time_neg(a: tuple[int, int]) -> tuple[int, int]:
 def time_from_ns(ns: int) -> tuple[int, int]:
     """A normalised time, as the runtime keeps ``__CURRENT_TIME``."""
     return divmod(ns, NS)
-
-
-def time_to_ns(t: tuple[int, int]) -> int:
-    return t[0] * NS + t[1]
 
 
 def duration_literal(negative: bool, days: str | None, hours: str | None,
