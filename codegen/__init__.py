@@ -1,0 +1,4 @@
+"""pickarm's planning and code generation (config -> plan -> pulse table -> ST)."""
+
+#: The one place the version is written; pyproject.toml reads it from here.
+__version__ = "0.1.0"

@@ -323,6 +323,30 @@ def plan(config: Config, method: str | None = None, sections: int | None = None)
     return Plan(config, t1, t2, tables, profile)
 
 
+def plan_warnings(p: Plan) -> list[str]:
+    """What the user should know about a feasible plan, one line each.
+
+    Whole pulses per section change the frequency between sections by up to
+    2 pulses / dt more than the law does (codegen.pulses: rounding to the
+    nearest pulse; a ramp's boundary step likewise), an extra 2 / dt**2
+    pulses/s^2.  Once that exceeds the maximum acceleration, more sections make
+    the table rougher, not smoother.
+    """
+    if p.method != "exact":
+        return []
+    accel_hz_s = p.config.motion.max_accel_m_s2 * p.config.steps_per_m
+    out = []
+    for move in p.tables.moves():
+        dt = min(move.durations_s)
+        if 2.0 / (dt * dt) > accel_hz_s:
+            out.append(f"move {move.name}: sections of {dt * 1e3:.3g} ms are so short that rounding "
+                       f"to whole pulses alone may step the frequency by up to "
+                       f"{2.0 / (dt * dt) / p.config.steps_per_m:.3g} m/s^2, above "
+                       f"motion.max_accel_m_s2 = {p.config.motion.max_accel_m_s2:g}; "
+                       "use fewer planning.sections")
+    return out
+
+
 #: The PLC queues one section ahead and the pulse output takes at most one
 #: queued section per scan, so a section must last at least this many scans.
 MIN_SCANS_PER_SECTION = 2
@@ -419,4 +443,5 @@ def plan_to_json(plan: Plan) -> dict:
     out["trajectory2"] = trajectory_to_json(plan.trajectory2)
     out["lift_profile"] = _profile_json(plan.lift_profile)
     out["moves"] = {m.name: table_to_json(m) for m in plan.tables.moves()}
+    out["warnings"] = plan_warnings(plan)
     return out

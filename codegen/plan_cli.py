@@ -11,7 +11,7 @@ import json
 import sys
 
 from .config import METHODS, load_config
-from .plan import Plan, PlannedSection, Trajectory, plan, plan_to_json
+from .plan import Plan, PlannedSection, Trajectory, plan, plan_to_json, plan_warnings
 
 
 def _fmt_pulses(value: int | float, whole: bool) -> str:
@@ -79,6 +79,8 @@ def _run_plan(args: argparse.Namespace) -> int:
     else:
         text = format_plan(result)
     sys.stdout.write(text)
+    for warning in plan_warnings(result):
+        print(f"pickarm: warning: {warning}", file=sys.stderr)
     return 0
 
 

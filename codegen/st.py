@@ -23,10 +23,10 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from importlib import metadata
 
 import numpy as np
 
+from . import __version__
 from .errors import TableError
 from .table import MOVE_NAMES, SHAPES, CycleTables, MoveTable, Segment
 
@@ -79,6 +79,7 @@ class SequenceParams:
     grip_us: int
     release_us: int
     scan_us: int
+    home_hz: float    # start-stop frequency, pulses/s: the recovery moves to home
 
 
 @dataclass(frozen=True)
@@ -96,11 +97,9 @@ class GeneratedTables:
 
 
 def pickarm_version() -> str:
-    """The installed pickarm version (package metadata), for the header."""
-    try:
-        return metadata.version("pickarm")
-    except metadata.PackageNotFoundError:
-        return "0+unknown"
+    """pickarm's version, for the header (a constant: reading package
+    metadata costs every process ~15 ms)."""
+    return __version__
 
 
 def load_function_name(move: str) -> str:
@@ -163,11 +162,15 @@ def header_for(tables: CycleTables, config_sha256: str, method: str,
 
 
 def params_from_config(config) -> SequenceParams:
-    """PA_PARAMS from the configuration (``geometry.rows_per_tray``, ``plc.*_time_s``)."""
+    """PA_PARAMS from the configuration (``geometry.rows_per_tray``, ``plc.*_time_s``;
+    ``HomeHz`` is ``motion.start_stop_speed_rpm`` in pulses/s)."""
+    d = config.drive
+    home_hz = config.motion.start_stop_speed_rpm * d.steps_per_rev * d.microstepping / 60.0
     return SequenceParams(rows=int(config.geometry.rows_per_tray),
                           grip_us=_microseconds(config.plc.grip_time_s, "plc.grip_time_s"),
                           release_us=_microseconds(config.plc.release_time_s, "plc.release_time_s"),
-                          scan_us=_microseconds(config.plc.scan_time_s, "plc.scan_time_s"))
+                          scan_us=_microseconds(config.plc.scan_time_s, "plc.scan_time_s"),
+                          home_hz=real_value(float(real_literal(home_hz))))  # as the file holds it
 
 
 def _microseconds(seconds: float, what: str) -> int:
@@ -202,6 +205,8 @@ def check_params(params: SequenceParams) -> None:
             raise TableError(f"{what} of {us} us does not fit UDINT")
     if params.scan_us < 1:
         raise TableError("scan time must be at least 1 us")
+    if not (math.isfinite(params.home_hz) and params.home_hz > 0):
+        raise TableError(f"start-stop frequency (HomeHz) must be > 0 Hz, got {params.home_hz}")
 
 
 def check_move(move: MoveTable, expected_name: str, max_pulse_hz: float) -> tuple[int, ...]:
@@ -305,7 +310,8 @@ def render_move(move: MoveTable, duration_us: tuple[int, ...], w: _Widths) -> li
 
 def render_params(params: SequenceParams) -> list[str]:
     """The FUNCTION PA_LoadParams filling PA_PARAMS."""
-    return ["(* sequence parameters: rows per tray, gripper dwell times and scan time in us *)",
+    return ["(* sequence parameters: rows per tray, gripper dwell times and scan time in us, *)",
+            "(* start-stop frequency in pulses/s (the recovery moves to home) *)",
             "FUNCTION PA_LoadParams : BOOL",
             "VAR_IN_OUT",
             "    P : PA_PARAMS;",
@@ -314,6 +320,7 @@ def render_params(params: SequenceParams) -> list[str]:
             f"P.GripUs    := {params.grip_us};",
             f"P.ReleaseUs := {params.release_us};",
             f"P.ScanUs    := {params.scan_us};",
+            f"P.HomeHz    := {real_literal(params.home_hz)};",
             "PA_LoadParams := TRUE;",
             "END_FUNCTION",
             ""]
@@ -352,12 +359,18 @@ def generate(config, method: str | None = None, sections: int | None = None) -> 
     ``method`` and ``sections`` override ``planning.*`` before hashing, so the
     header's hash always names the configuration the tables were planned from.
     """
+    return generate_planned(config, method, sections)[0]
+
+
+def generate_planned(config, method: str | None = None, sections: int | None = None):
+    """:func:`generate`, and the plan the tables came from (for its warnings)."""
     from .config import config_sha256, config_with
     from .plan import plan
 
     config = config_with(config, method=method, sections=sections)
-    tables = plan(config).tables
+    planned = plan(config)
+    tables = planned.tables
     header = header_for(tables, config_sha256(config), config.planning.method)
     text = render_tables(tables, header, params_from_config(config),
                          float(config.plc.max_pulse_hz))
-    return {TABLES_FILE: text}
+    return {TABLES_FILE: text}, planned

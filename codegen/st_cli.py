@@ -24,11 +24,14 @@ def _load(args: argparse.Namespace):
 
 def cmd_st(args: argparse.Namespace) -> int:
     """Plan the configuration and write its pulse tables as ST, atomically."""
-    from .st import generate
+    from .plan import plan_warnings
+    from .st import generate_planned
 
-    files = generate(_load(args), method=args.method, sections=args.sections)
+    files, planned = generate_planned(_load(args), method=args.method, sections=args.sections)
     for path in write_all_atomic({args.out / name: text for name, text in files.items()}):
         print(f"wrote {path}")
+    for warning in plan_warnings(planned):
+        print(f"pickarm: warning: {warning}", file=sys.stderr)
     return 0
 
 

@@ -17,7 +17,7 @@ import re
 from pathlib import Path
 
 from .errors import TableError
-from .st import (COLUMNS, GeneratedTables, SequenceParams, TableHeader,
+from .st import (COLUMNS, GeneratedTables, SequenceParams, TableHeader, real_value,
                  load_function_name)
 from .table import MOVE_NAMES, AxisTable, CycleTables, MoveTable, Segment
 
@@ -148,10 +148,12 @@ def _read_params(cur: _Lines) -> SequenceParams:
     cur.expect("FUNCTION PA_LoadParams : BOOL")
     for line in ("VAR_IN_OUT", "P : PA_PARAMS ;", "END_VAR"):
         cur.expect(line)
-    values = []
+    values: list = []
     for field in _PARAMS:
         _, m = cur.match(re.compile(rf"P\s*\.\s*{field}\s*:=\s*(\d+)\s*;\Z"), f"P.{field} := ...;")
         values.append(int(m[1]))
+    _, m = cur.match(re.compile(r"P\s*\.\s*HomeHz\s*:=\s*(\d+\.\d+)\s*;\Z"), "P.HomeHz := ...;")
+    values.append(real_value(float(m[1])))
     cur.expect("PA_LoadParams := TRUE ;")
     cur.expect("END_FUNCTION")
     return SequenceParams(*values)

@@ -104,9 +104,11 @@ def diff_sections(old: GeneratedTables, new: GeneratedTables) -> list[Change]:
 def diff_params(old: SequenceParams, new: SequenceParams) -> list[Change]:
     """PA_PARAMS fields that differ."""
     fields = (("Rows", "rows"), ("GripUs", "grip_us"), ("ReleaseUs", "release_us"),
-              ("ScanUs", "scan_us"))
-    found = (_change("params", (), label, str(getattr(old, attr)), str(getattr(new, attr)))
-             for label, attr in fields)
+              ("ScanUs", "scan_us"), ("HomeHz", "home_hz"))
+    def text(params: SequenceParams, attr: str) -> str:
+        value = getattr(params, attr)
+        return real_literal(value) if isinstance(value, float) else str(value)
+    found = (_change("params", (), label, text(old, attr), text(new, attr)) for label, attr in fields)
     return [c for c in found if c]
 
 

@@ -21,6 +21,75 @@ ELSE
 END_IF;
 END_FUNCTION
 
+(* Planned time, microseconds from the section start, of pulse K of a ramp
+   section of P pulses whose frequency goes linearly in time from Fs to Fe in
+   DurUs.  Its position law n(t) = P * u * (2 Fs + (Fe - Fs) u) / (Fs + Fe),
+   u = t / DurUs, scaled so that n(DurUs) = P exactly whatever the rounding of
+   the table, solved for n = K in the form without cancellation:
+   t = DurUs * (K / P) * (Fs + Fe) / (Fs + f(K)), f(K) = SQRT(Fs^2 + (Fe^2 - Fs^2) K / P)
+   (f^2 of a linear ramp is linear in the pulses emitted). *)
+FUNCTION PA_RampPulseUs : REAL
+VAR_INPUT
+    K     : REAL;
+    P     : REAL;
+    Fs    : REAL;
+    Fe    : REAL;
+    DurUs : REAL;
+END_VAR
+VAR
+    F : REAL;
+END_VAR
+IF K <= 0.0 THEN
+    PA_RampPulseUs := 0.0;
+ELSIF K >= P THEN
+    PA_RampPulseUs := DurUs;
+ELSE
+    F := SQRT(Fs * Fs + (Fe * Fe - Fs * Fs) * K / P);
+    PA_RampPulseUs := DurUs * (K / P) * (Fs + Fe) / (Fs + F);
+END_IF;
+END_FUNCTION
+
+(* Planned count, in pulses with a fraction, of a ramp section at TauUs
+   microseconds from its start: whole pulse K exactly at its planned instant
+   PA_RampPulseUs(K), linear in time in between.  Linear between the instants
+   and not the continuous law, so that the phase the pulse output must cover
+   before a pulse is never a sliver: near a 0 Hz end the law creeps, and a
+   small error in the phase would move the last pulse by many scans. *)
+FUNCTION PA_RampPhase : REAL
+VAR_INPUT
+    TauUs : REAL;
+    P     : REAL;
+    Fs    : REAL;
+    Fe    : REAL;
+    DurUs : REAL;
+END_VAR
+VAR
+    U  : REAL;
+    M  : DINT;    (* whole pulses due by TauUs *)
+    Lo : REAL;
+    Hi : REAL;
+    W  : REAL;
+END_VAR
+IF TauUs <= 0.0 THEN
+    PA_RampPhase := 0.0;
+ELSIF TauUs >= DurUs THEN
+    PA_RampPhase := P;
+ELSE
+    U := TauUs / DurUs;
+    (* rounding (there is no portable floor) may land one pulse off at an
+       instant; the clamped fraction below makes that harmless *)
+    M := REAL_TO_DINT(P * U * (2.0 * Fs + (Fe - Fs) * U) / (Fs + Fe) - 0.5);
+    M := LIMIT(0, M, REAL_TO_DINT(P) - 1);
+    Lo := PA_RampPulseUs(K := DINT_TO_REAL(M), P := P, Fs := Fs, Fe := Fe, DurUs := DurUs);
+    Hi := PA_RampPulseUs(K := DINT_TO_REAL(M + 1), P := P, Fs := Fs, Fe := Fe, DurUs := DurUs);
+    W := 1.0;
+    IF Hi > Lo THEN
+        W := LIMIT(0.0, (TauUs - Lo) / (Hi - Lo), 1.0);
+    END_IF;
+    PA_RampPhase := DINT_TO_REAL(M) + W;
+END_IF;
+END_FUNCTION
+
 FUNCTION_BLOCK PA_AxisPto
 VAR_INPUT
     Execute : BOOL;     (* rising edge: latch Table and Reverse, start playing *)
@@ -48,6 +117,7 @@ VAR_OUTPUT
     NextDir        : BOOL;
     NextCount      : UDINT;
     NextValid      : BOOL;
+    Played         : DINT;   (* signed pulses of this command so far (+ = +axis), an aborted one's too; kept until the next *)
 END_VAR
 VAR CONSTANT
     ERR_TABLE   : WORD := 16#0001;  (* Sections outside 1..255, or a section with pulses but no duration or frequency *)
@@ -56,6 +126,8 @@ VAR CONSTANT
     ERR_TIMEOUT : WORD := 16#0004;  (* a section ran past its supervision limit *)
     ERR_OVERRUN : WORD := 16#0005;  (* Count passed the stop point the registers allow *)
     LIMIT_BIG   : UDINT := 2000000000;  (* above this a duration's limit would overflow UDINT *)
+    CATCH_UP    : REAL := 1.25;   (* a ramp may run this much above its faster end to regain its law *)
+    CREEP       : REAL := 0.01;   (* ... and no slower than this share of it: never 0 Hz with pulses left *)
 END_VAR
 VAR
     Tab       : PA_AXIS_TABLE;  (* the latched table *)
@@ -80,9 +152,19 @@ VAR
     P         : INT;
     Fs        : REAL;
     Fe        : REAL;
-    Frac      : REAL;           (* progress through a ramp section, 0..1 *)
-    Span      : REAL;           (* pulses the coming interval will hold, at least 1 *)
     InSection : UDINT;          (* pulses of the section now playing already counted *)
+    SecPulses : UDINT;          (* pulses of the section now playing *)
+    SecStartUs : UDINT;         (* planned start of the section now playing on the move clock *)
+    BaseSigned : DINT;          (* signed pulses of the sections played before it *)
+    SecSigned : DINT;           (* signed pulses of the section now playing *)
+    Phase     : REAL;           (* the pulse output's sub-pulse phase, 0..1, as the PLC models it *)
+    CountPrev : UDINT;          (* Count in the scan before *)
+    TickS     : REAL;           (* ScanUs in seconds *)
+    TNow      : REAL;           (* time in the ramp section now, planned clock, microseconds *)
+    TNext     : REAL;           (* ... at the end of the coming interval, at most its duration *)
+    FMax      : REAL;
+    PR        : REAL;
+    TSw       : REAL;           (* seconds into the last interval at which the output switched *)
     ExecEdge  : R_TRIG;
     ResetEdge : R_TRIG;
 END_VAR
@@ -104,6 +186,24 @@ IF ResetEdge.Q AND NOT Busy THEN
     ErrorID := 16#0000;
 END_IF;
 
+(* Signed pulses played, every scan while Busy and so also in the scan that
+   aborts: pulses past EndCount belong to the queued section, which the
+   pulse output may have begun in the last interval. *)
+IF Busy AND NOT FirstScan THEN
+    IF Count <= EndCount THEN
+        InSection := Count - (EndCount - SecPulses);
+        IF Dir THEN
+            Played := BaseSigned + UDINT_TO_DINT(InSection);
+        ELSE
+            Played := BaseSigned - UDINT_TO_DINT(InSection);
+        END_IF;
+    ELSIF NextDir THEN
+        Played := BaseSigned + SecSigned + UDINT_TO_DINT(Count - EndCount);
+    ELSE
+        Played := BaseSigned + SecSigned - UDINT_TO_DINT(Count - EndCount);
+    END_IF;
+END_IF;
+
 (* Abort: outputs off in this very scan (the block below the state machine). *)
 IF Busy AND Abort THEN
     Busy := FALSE;
@@ -120,6 +220,10 @@ IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
         Tab := Table;
         Rev := Reverse;
         Tick := ScanUs;
+        TickS := UDINT_TO_REAL(Tick) * 0.000001;
+        Played := 0;
+        BaseSigned := 0;
+        SecSigned := 0;
         LastPos := 0;
         BadTable := FALSE;
         IF Tab.Sections < 1 OR Tab.Sections > 255 THEN
@@ -160,6 +264,7 @@ IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
             StopCount := 0;
             MoveUs := 0;
             PlanEndUs := 0;
+            Phase := 0.0;        (* a train from standstill: first pulse one period on *)
             Pos := 1;
             Enter := TRUE;
         END_IF;
@@ -171,6 +276,22 @@ END_IF;
 IF Busy AND NOT FirstScan THEN
     ElapsedUs := ElapsedUs + Tick;
     MoveUs := MoveUs + Tick;
+    (* The output's phase after the interval just played, from the registers
+       written for it (docs/architecture.md: phase carried across intervals,
+       the first pulse one period after a start or a switch).  Clamped, so a
+       pulse output that differs corrects it as soon as a pulse shows. *)
+    IF NOT Running THEN
+        Phase := 0.0;
+    ELSIF NextValid AND CountPrev < EndCount AND Count >= EndCount THEN
+        TSw := 0.0;
+        IF Freq > 0.0 THEN
+            TSw := (UDINT_TO_REAL(EndCount - CountPrev) - Phase) / Freq;
+        END_IF;
+        Phase := NextFreq * (TickS - TSw) - UDINT_TO_REAL(Count - EndCount);
+    ELSE
+        Phase := Phase + Freq * TickS - UDINT_TO_REAL(Count - CountPrev);
+    END_IF;
+    Phase := LIMIT(0.0, Phase, 1.0);
     IF Count > StopCount THEN
         NewFault := ERR_OVERRUN;
     ELSIF Dwelling THEN
@@ -200,9 +321,13 @@ WHILE Enter AND NewFault = 16#0000 DO
     Enter := FALSE;
     Idx := PA_PlayIndex(Pos := Pos, Sections := Tab.Sections, Reverse := Rev);
     DurUs := Tab.DurationUs[Idx];
+    SecStartUs := PlanEndUs;
     PlanEndUs := PlanEndUs + DurUs;
     ElapsedUs := 0;
     SectionNo := Pos;
+    BaseSigned := BaseSigned + SecSigned;
+    SecPulses := Tab.Pulses[Idx];
+    SecSigned := 0;
     IF Tab.Pulses[Idx] = 0 THEN
         Dwelling := TRUE;        (* Pos < LastPos here: more pulses follow *)
         IF MoveUs >= PlanEndUs THEN
@@ -213,6 +338,11 @@ WHILE Enter AND NewFault = 16#0000 DO
         Dwelling := FALSE;
         EndCount := EndCount + Tab.Pulses[Idx];
         Dir := Tab.Forward[Idx] XOR Rev;
+        IF Dir THEN
+            SecSigned := UDINT_TO_DINT(Tab.Pulses[Idx]);
+        ELSE
+            SecSigned := -UDINT_TO_DINT(Tab.Pulses[Idx]);
+        END_IF;
         IF DurUs > LIMIT_BIG THEN
             LimitUs := 16#FFFFFFFF;
         ELSE
@@ -251,12 +381,14 @@ IF Busy THEN
             Fs := Tab.StartHz[Idx];
             Fe := Tab.EndHz[Idx];
         END_IF;
-        (* A ramp section follows its linear-in-time law by count: with n of
-           its P pulses done, f = SQRT(Fs^2 + (Fe^2 - Fs^2) * n / P), because
-           f^2 of a linear ramp is linear in the pulses emitted.  n is taken
-           half-way through the coming interval (at least half a pulse ahead).
-           Driven by the count and not the clock, a late section neither
-           stalls at a 0 Hz end nor carries its lateness through the ramp. *)
+        (* A ramp section tracks its planned position law on the move clock
+           (PA_RampPhase): each scan the frequency for the coming interval is
+           the one that carries the output from where it is (Count and the
+           modelled Phase) to the planned count at the end of the interval,
+           or at the section's planned end if that comes first.  A section
+           begun late catches up (at most CATCH_UP above its faster end),
+           one begun early waits (never below CREEP of it, so the output
+           never stops with pulses left); neither error is carried on. *)
         IF Fs = Fe THEN
             Freq := Fs;
         ELSE
@@ -264,15 +396,18 @@ IF Busy THEN
             IF NOT FirstScan THEN
                 InSection := Count - (EndCount - Tab.Pulses[Idx]);
             END_IF;
-            Span := Freq * UDINT_TO_REAL(Tick) * 0.000001;
-            IF Span < 1.0 THEN
-                Span := 1.0;
+            PR := UDINT_TO_REAL(Tab.Pulses[Idx]);
+            TNow := DINT_TO_REAL(UDINT_TO_DINT(MoveUs) - UDINT_TO_DINT(SecStartUs));
+            TNext := MIN(TNow + UDINT_TO_REAL(Tick), UDINT_TO_REAL(DurUs));
+            FMax := MAX(Fs, Fe) * CATCH_UP;
+            IF TNext > TNow THEN
+                Freq := (PA_RampPhase(TauUs := TNext, P := PR, Fs := Fs, Fe := Fe,
+                                      DurUs := UDINT_TO_REAL(DurUs))
+                         - UDINT_TO_REAL(InSection) - Phase) / ((TNext - TNow) * 0.000001);
+                Freq := LIMIT(FMax * CREEP, Freq, FMax);
+            ELSE
+                Freq := FMax;    (* past its planned end: the last pulses at once *)
             END_IF;
-            Frac := (UDINT_TO_REAL(InSection) + 0.5 * Span) / UDINT_TO_REAL(Tab.Pulses[Idx]);
-            IF Frac > 1.0 THEN
-                Frac := 1.0;
-            END_IF;
-            Freq := SQRT(Fs * Fs + (Fe * Fe - Fs * Fs) * Frac);
         END_IF;
     END_IF;
     Preset := EndCount;
@@ -288,10 +423,13 @@ IF Busy THEN
             NextFreq := Tab.StartHz[Idx];
             Fe := Tab.EndHz[Idx];
         END_IF;
-        (* a ramp from 0 Hz is queued at the frequency of its first half
-           pulse (the ramp law above at n = 0), since 0 Hz emits nothing *)
-        IF NextFreq <= 0.0 AND Tab.Pulses[Idx] > 0 THEN
-            NextFreq := Fe * SQRT(0.5 / UDINT_TO_REAL(Tab.Pulses[Idx]));
+        (* a ramp is queued at the mean frequency of its first pulse period,
+           so that its first pulse comes at its planned instant; a ramp from
+           0 Hz could not start at its start frequency at all *)
+        IF NextFreq <> Fe AND Tab.Pulses[Idx] > 0 THEN
+            NextFreq := 1000000.0 / PA_RampPulseUs(K := 1.0, P := UDINT_TO_REAL(Tab.Pulses[Idx]),
+                                                   Fs := NextFreq, Fe := Fe,
+                                                   DurUs := UDINT_TO_REAL(Tab.DurationUs[Idx]));
         END_IF;
         IF Tab.Pulses[Idx] > 0 AND NextFreq > 0.0 THEN
             NextDir := Tab.Forward[Idx] XOR Rev;
@@ -302,6 +440,11 @@ IF Busy THEN
         END_IF;
     END_IF;
     StopCount := EndCount + NextCount;
+    IF FirstScan THEN
+        CountPrev := 0;          (* Enable's rising edge resets Count *)
+    ELSE
+        CountPrev := Count;
+    END_IF;
     FirstScan := FALSE;
 ELSE
     Enable := FALSE;

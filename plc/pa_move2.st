@@ -52,6 +52,8 @@ VAR_OUTPUT
     YNextDir       : BOOL;
     YNextCount     : UDINT;
     YNextValid     : BOOL;
+    XPlayed        : DINT;   (* signed X pulses of this command so far, an aborted one's too; 0 if it never started *)
+    YPlayed        : DINT;
 END_VAR
 VAR CONSTANT
     AXIS_X       : WORD := 16#0100;  (* ORed into an X axis ErrorID *)
@@ -64,6 +66,7 @@ VAR
     Run       : BOOL;   (* Execute of both axes: high while the move is Busy *)
     Rev       : BOOL;
     Stopping  : BOOL;   (* abort both axes until neither is Busy *)
+    Started   : BOOL;   (* this command started the axes: their Played counts are its own *)
     ExecEdge  : R_TRIG;
     ResetEdge : R_TRIG;
 END_VAR
@@ -79,6 +82,12 @@ IF ResetEdge.Q AND NOT Busy THEN
     ErrorID := 16#0000;
 END_IF;
 
+IF ExecEdge.Q AND NOT Busy THEN
+    Started := FALSE;    (* a refused command has played nothing *)
+    XPlayed := 0;
+    YPlayed := 0;
+END_IF;
+
 IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
     Done := FALSE;
     CommandAborted := FALSE;
@@ -90,6 +99,7 @@ IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
     ELSE
         Busy := TRUE;
         Run := TRUE;
+        Started := TRUE;
         Rev := Reverse;
         (* the axes latch their tables on the rising edge of Run, which is now *)
         AxisX.Table := X;
@@ -124,6 +134,10 @@ IF Busy THEN
 END_IF;
 IF Stopping AND NOT AxisX.Busy AND NOT AxisY.Busy THEN
     Stopping := FALSE;
+END_IF;
+IF Started THEN
+    XPlayed := AxisX.Played;
+    YPlayed := AxisY.Played;
 END_IF;
 
 IF Busy THEN

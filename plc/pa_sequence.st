@@ -6,6 +6,48 @@
    advance the tray by one row.  Interface, steps and ErrorID codes:
    plc/README.md. *)
 
+(* The step that brings the arm home before the interrupted row continues
+   at Resume: Y first, vertically to tray-mouth height (out of the tray cell,
+   or down from the arc), then X along that level, then the gripper opened
+   over the pick point, so a seedling still held is released back over its
+   tray cell instead of being carried into the next pick. *)
+FUNCTION PA_RecoverStep : INT
+VAR_INPUT
+    XPos    : DINT;   (* pulses from home *)
+    YPos    : DINT;
+    Gripper : BOOL;   (* TRUE = closed *)
+    Resume  : INT;    (* the step that follows at home *)
+END_VAR
+IF YPos <> 0 THEN
+    PA_RecoverStep := 100;
+ELSIF XPos <> 0 THEN
+    PA_RecoverStep := 110;
+ELSIF Gripper THEN
+    PA_RecoverStep := 120;
+ELSE
+    PA_RecoverStep := Resume;
+END_IF;
+END_FUNCTION
+
+(* T := one constant section at Hz that moves an axis standing Steps pulses
+   from home back to it (Steps = 0: nothing to play). *)
+FUNCTION PA_HomeTable : BOOL
+VAR_INPUT
+    Steps : DINT;
+    Hz    : REAL;
+END_VAR
+VAR_IN_OUT
+    T : PA_AXIS_TABLE;
+END_VAR
+T.Sections := 1;
+T.StartHz[1] := Hz;
+T.EndHz[1] := Hz;
+T.Pulses[1] := DINT_TO_UDINT(ABS(Steps));
+T.Forward[1] := Steps < 0;
+T.DurationUs[1] := REAL_TO_UDINT(UDINT_TO_REAL(T.Pulses[1]) * 1000000.0 / Hz);
+PA_HomeTable := TRUE;
+END_FUNCTION
+
 FUNCTION_BLOCK PA_PickSequence
 VAR_INPUT
     Execute       : BOOL;    (* rising edge: start a run, or resume a halted one (soft PLC: Start) *)
@@ -60,26 +102,37 @@ VAR_OUTPUT
     YNextValid     : BOOL;
     Gripper        : BOOL;   (* TRUE = closed *)
     TrayAdvance    : BOOL;   (* held TRUE until TrayDone *)
-    MoveId         : INT;    (* 0 none, 1 lift, 2 arc1, 3 arc1 return, 4 arc2, 5 arc2 return, 6 descent *)
+    MoveId         : INT;    (* 0 none, 1 lift, 2 arc1, 3 arc1 return, 4 arc2, 5 arc2 return, 6 descent, 7 recover *)
     SectionNo      : INT;    (* section of the move now playing, 1 = first played; 0 when no move *)
     RowNo          : INT;    (* row now handled, 1-based; 0 when idle *)
     StepNo         : INT;    (* sequence step, see plc/README.md *)
+    XPos           : DINT;   (* X pulses from home, from every pulse the axis blocks played *)
+    YPos           : DINT;   (* Y pulses from home (negative: down into the tray) *)
 END_VAR
 VAR CONSTANT
     ERR_ESTOP   : WORD := 16#1001;
     ERR_XLIMIT  : WORD := 16#1002;
     ERR_YLIMIT  : WORD := 16#1003;
     ERR_TRAY    : WORD := 16#1004;  (* TrayDone did not come within TrayTimeoutUs *)
-    ERR_PARAMS  : WORD := 16#1005;  (* Params.Rows < 1 or Params.ScanUs = 0 *)
+    ERR_PARAMS  : WORD := 16#1005;  (* Params.Rows < 1, Params.ScanUs = 0 or Params.HomeHz <= 0 *)
     ERR_ROWS    : WORD := 16#1006;  (* RowsRequest outside 0..Params.Rows *)
     ERR_TABLES  : WORD := 16#1007;  (* a move's tables are not loaded or disagree *)
 END_VAR
 VAR
     (* steps, as literals in the CASE below (matiec takes no named CASE labels):
        0 idle, 10 descend, 20 grip, 30 lift, 40 arc out, 50 release,
-       60 arc back, 70 tray advance, 80 halted, 90 fault *)
+       60 arc back, 70 tray advance, 80 halted, 90 fault,
+       100 recover Y, 110 recover X, 120 release at home *)
     NextStep   : INT;
     ResumeStep : INT;       (* where a halted run resumes *)
+    RowResume  : INT;       (* where the row goes on once a recovery is home: 10 or 70 *)
+    FaultStep  : INT;       (* the step a fault interrupted *)
+    Recover    : BOOL;      (* the halted run was interrupted by a fault: go home first *)
+    XBase      : DINT;      (* XPos when the move now playing started *)
+    YBase      : DINT;
+    RecX       : PA_AXIS_TABLE;  (* the recovery move's tables *)
+    RecY       : PA_AXIS_TABLE;
+    Built      : BOOL;
     RowsToRun  : INT;
     MoveSel    : INT;       (* MoveId of the move step now (or last) selected *)
     MoveStep   : BOOL;      (* StepNo is a move step *)
@@ -124,8 +177,26 @@ IF ResetEdge.Q THEN
     IF Error AND Cause = 16#0000 THEN
         Error := FALSE;
         ErrorID := 16#0000;
-        StepNo := 0;
-        RowNo := 0;
+        IF FaultStep = 0 THEN
+            StepNo := 0;
+            RowNo := 0;
+        ELSE
+            (* the run is kept, halted: Start resumes it after a recovery
+               home.  A row whose seedling was released (the release step
+               had opened the gripper) goes on with its tray advance; any
+               other is done again from its descent. *)
+            IF FaultStep >= 10 AND FaultStep <= 70 THEN
+                IF FaultStep < 50 OR (FaultStep = 50 AND Gripper) THEN
+                    RowResume := 10;
+                ELSE
+                    RowResume := 70;
+                END_IF;
+            END_IF;
+            IF FaultStep <> 80 THEN
+                Recover := TRUE;
+            END_IF;
+            StepNo := 80;
+        END_IF;
     ELSIF StepNo = 80 THEN
         StepNo := 0;             (* abandon the halted run *)
         RowNo := 0;
@@ -136,7 +207,7 @@ END_IF;
 (* Start or resume on the rising edge. *)
 IF StartEdge.Q AND NOT Error AND NewFault = 16#0000 THEN
     IF StepNo = 0 THEN
-        IF Params.Rows < 1 OR Params.ScanUs = 0 THEN
+        IF Params.Rows < 1 OR Params.ScanUs = 0 OR Params.HomeHz <= 0.0 THEN
             NewFault := ERR_PARAMS;
         ELSIF RowsRequest < 0 OR RowsRequest > Params.Rows THEN
             NewFault := ERR_ROWS;
@@ -152,7 +223,10 @@ IF StartEdge.Q AND NOT Error AND NewFault = 16#0000 THEN
                 RowsToRun := RowsRequest;
             END_IF;
             RowNo := 1;
-            StepNo := 10;
+            RowResume := 10;
+            Recover := FALSE;
+            (* from anywhere but home (an abandoned run), home first *)
+            StepNo := PA_RecoverStep(XPos := XPos, YPos := YPos, Gripper := Gripper, Resume := 10);
             Entry := TRUE;
             StopReq := FALSE;
             Busy := TRUE;
@@ -160,7 +234,12 @@ IF StartEdge.Q AND NOT Error AND NewFault = 16#0000 THEN
             CommandAborted := FALSE;
         END_IF;
     ELSIF StepNo = 80 THEN
-        StepNo := ResumeStep;
+        IF Recover THEN
+            StepNo := PA_RecoverStep(XPos := XPos, YPos := YPos, Gripper := Gripper, Resume := RowResume);
+            Recover := FALSE;
+        ELSE
+            StepNo := ResumeStep;
+        END_IF;
         Entry := TRUE;
         StopReq := FALSE;
         Busy := TRUE;
@@ -172,8 +251,11 @@ IF StopEdge.Q AND Busy THEN
 END_IF;
 
 (* The move of this step; odd rows drop at position 1, even rows at 2. *)
-MoveStep := StepNo = 10 OR StepNo = 30 OR StepNo = 40 OR StepNo = 60;
-IF StepNo = 10 THEN
+MoveStep := StepNo = 10 OR StepNo = 30 OR StepNo = 40 OR StepNo = 60
+            OR StepNo = 100 OR StepNo = 110;
+IF StepNo = 100 OR StepNo = 110 THEN
+    MoveSel := 7;
+ELSIF StepNo = 10 THEN
     MoveSel := 6;
 ELSIF StepNo = 30 THEN
     MoveSel := 1;
@@ -193,8 +275,21 @@ END_IF;
    (lift, arc out) each give it a fresh rising edge. *)
 MvExec := MoveStep AND Busy AND NOT Entry;
 IF MvExec AND NOT MvExecWas THEN
+    XBase := XPos;
+    YBase := YPos;
     (* Mv latches its tables with this edge: hand over the selected move's *)
     CASE MoveSel OF
+        7:
+            (* recovery: one axis at a time, at the start-stop frequency *)
+            IF StepNo = 100 THEN
+                Built := PA_HomeTable(Steps := 0, Hz := Params.HomeHz, T := RecX);
+                Built := PA_HomeTable(Steps := YPos, Hz := Params.HomeHz, T := RecY);
+            ELSE
+                Built := PA_HomeTable(Steps := XPos, Hz := Params.HomeHz, T := RecX);
+                Built := PA_HomeTable(Steps := 0, Hz := Params.HomeHz, T := RecY);
+            END_IF;
+            Mv.X := RecX;
+            Mv.Y := RecY;
         1:
             Mv.X := LiftX;
             Mv.Y := LiftY;
@@ -213,6 +308,9 @@ Mv(Execute := MvExec, Reverse := MoveSel = 3 OR MoveSel = 5, Abort := Error OR N
    Reset := Reset, ScanUs := Params.ScanUs, XCount := XCount, XRunning := XRunning,
    YCount := YCount, YRunning := YRunning);
 MvExecWas := MvExec;
+(* the absolute position: every pulse played, also those of an aborted move *)
+XPos := XBase + Mv.XPlayed;
+YPos := YBase + Mv.YPlayed;
 
 (* Step actions and their ends. *)
 IF Busy AND NewFault = 16#0000 THEN
@@ -220,7 +318,7 @@ IF Busy AND NewFault = 16#0000 THEN
         ElapsedUs := 0;
     END_IF;
     CASE StepNo OF
-        10, 30, 40, 60:
+        10, 30, 40, 60, 100, 110:
             IF Mv.Done THEN
                 StepEnded := TRUE;
             ELSIF Mv.Error THEN
@@ -233,7 +331,7 @@ IF Busy AND NewFault = 16#0000 THEN
             ELSE
                 ElapsedUs := ElapsedUs + Params.ScanUs;
             END_IF;
-        50:
+        50, 120:
             Gripper := FALSE;
             IF ElapsedUs >= Params.ReleaseUs THEN
                 StepEnded := TRUE;
@@ -264,6 +362,9 @@ IF StepEnded THEN
         40: NextStep := 50;
         50: NextStep := 60;
         60: NextStep := 70;
+        100, 110, 120:
+            NextStep := PA_RecoverStep(XPos := XPos, YPos := YPos, Gripper := Gripper,
+                                       Resume := RowResume);
     ELSE
         (* 70: the row is finished *)
         IF RowNo >= RowsToRun THEN
@@ -292,6 +393,7 @@ END_IF;
 IF NewFault <> 16#0000 THEN
     Error := TRUE;
     ErrorID := NewFault;
+    FaultStep := StepNo;
     StepNo := 90;
     Busy := FALSE;
     StopReq := FALSE;

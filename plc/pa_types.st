@@ -31,5 +31,6 @@ STRUCT
     GripUs    : UDINT;       (* dwell with the gripper closing, microseconds *)
     ReleaseUs : UDINT;       (* dwell with the gripper opening, microseconds *)
     ScanUs    : UDINT;       (* task interval, microseconds *)
+    HomeHz    : REAL;        (* start-stop frequency, pulses/s: the recovery moves to home *)
 END_STRUCT;
 END_TYPE

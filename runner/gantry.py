@@ -95,6 +95,8 @@ def parse_fault(spec: str, rng: random.Random, horizon_s: float) -> Fault:
     if m is None:
         raise PickarmError(f"bad fault {spec!r}: expected {FAULT_SYNTAX}")
     kind, args, when = m.group(1), [a for a in m.group(2).split(":") if a], m.group(3)
+    if when.startswith("-"):
+        raise PickarmError(f"bad fault {spec!r}: times must be >= 0 and a release after the trip")
     try:
         if when == "random":
             at, release = rng.uniform(0.0, horizon_s), None

@@ -34,6 +34,8 @@ from .pto import PulseTrainLog
 #: The PLC's MoveId values (docs/architecture.md, Soft-PLC I/O map).
 MOVE_NAMES = {1: "lift", 2: "arc1", 3: "arc1_return", 4: "arc2", 5: "arc2_return", 6: "descent"}
 ARC_MOVES = (2, 3, 4, 5)
+#: The PLC's recovery to home after a fault (plc/README.md): no table to compare with.
+RECOVER_MOVE = 7
 
 #: The paper's Table 8 check points: X along trajectory 1, metres from the pick point.
 TABLE8_X_M = (0.023, 0.046, 0.0575, 0.069, 0.092)
@@ -263,6 +265,8 @@ def move_metrics(windows: list[MoveWindow], x_log: PulseTrainLog, y_log: PulseTr
     for n, w in enumerate(windows):
         table = ref.moves.get(w.move_id)
         if table is None:
+            if w.move_id == RECOVER_MOVE:
+                nominal = list(ref.home_steps)     # a recovery brings the carriage home
             continue
         t_end = windows[n + 1].t_start_s if n + 1 < len(windows) else t_run_end
         t_end = max(t_end, w.t_end_s)

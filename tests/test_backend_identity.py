@@ -186,6 +186,17 @@ def _faulted_reset_restarted(outputs: list[Outputs]) -> None:
     assert any(o["SeqBusy"] and o["MoveId"] for o in outputs[cleared:]), "no run after the Reset"
 
 
+def _recovered_home(outputs: list[Outputs]) -> None:
+    """After the Reset, Start drove the arm home (MoveId 7) and then went on
+    with the interrupted row from its descent (MoveId 6), in the same row."""
+    _faulted_reset_restarted(outputs)
+    ids = [o["MoveId"] for o in outputs]
+    assert 7 in ids, "no recovery move"
+    first = ids.index(7)
+    assert 6 in ids[first:], "the row did not go on after the recovery"
+    assert {o["RowNo"] for o in outputs[first:] if o["MoveId"]} == {1}
+
+
 def _faulted(outputs: list[Outputs]) -> None:
     assert any(o["Fault"] for o in outputs), "the scenario never raised a fault"
 
@@ -220,6 +231,8 @@ def scenarios() -> list[Scenario]:
         Scenario("fault-free, ramped sections, one row", 1, dict(start), expect=_done_clean_ramped),
         Scenario("E-stop mid-move, Reset, run again", 1, {**start, **restart(2600)},
                  faults=(EStop(1.2, release_s=2.0),), max_scans=4000, expect=_faulted_reset_restarted),
+        Scenario("E-stop mid-arc, Reset, Start recovers home", 1, {**start, **restart(3200)},
+                 faults=(EStop(2.8, release_s=3.0),), max_scans=9500, expect=_recovered_home),
         Scenario("limit trip, Reset, run again", 1, {**start, **restart(3200)},
                  faults=(LimitTrip("x", 2.5, release_s=3.0),), max_scans=6000,
                  expect=_faulted_reset_restarted),
@@ -275,10 +288,10 @@ def record(plc: MatiecBackend, config, scenario: Scenario) -> tuple[list[Inputs]
     return inputs_seen, outputs_seen
 
 
-@pytest.mark.parametrize("index, shape", [(0, "constant"), (1, "ramp"), (2, "constant"), (3, "constant"),
-                                          (4, "ramp"), (5, "constant")],
-                         ids=["fault-free", "fault-free-ramp", "estop-reset", "limit-reset",
-                              "drive-blocked-ramp", "stop"])
+@pytest.mark.parametrize("index, shape", [(0, "constant"), (1, "ramp"), (2, "constant"), (3, "ramp"),
+                                          (4, "constant"), (5, "ramp"), (6, "constant")],
+                         ids=["fault-free", "fault-free-ramp", "estop-reset", "estop-mid-arc-recover-ramp",
+                              "limit-reset", "drive-blocked-ramp", "stop"])
 def test_real_program_identical(matiec, engine_class, cache, programs, index, shape):
     config, sources = programs[shape]
     scenario = scenarios()[index]

@@ -129,7 +129,6 @@ def test_auto_takes_the_c_loop_and_a_trace_the_python_loop(matiec, default_plan,
 
 
 def test_c_loop_refused_on_the_engine(default_plan, tmp_path):
-    pytest.importorskip("runner.engine")
     with pytest.raises(PickarmError, match="matiec backend only"):
         simulate(default_plan.config, SimOptions(rows=1, backend="engine", build_dir=tmp_path, loop="c"),
                  plan=default_plan)

@@ -9,6 +9,7 @@ import pytest
 from codegen.config import load_config
 from codegen.plan import plan as make_plan
 from runner.gantry import DriveBlocked, EStop, LimitTrip, LostPulses
+from runner.metrics import RECOVER_MOVE, to_jsonable
 from runner.simulate import SimOptions, error_names, simulate
 from runner.trace import read_trace
 
@@ -17,8 +18,6 @@ from runner.trace import read_trace
 def backend(request):
     if request.param == "matiec":
         request.getfixturevalue("matiec")
-    else:
-        pytest.importorskip("runner.engine")
     return request.param
 
 
@@ -106,9 +105,10 @@ def test_lost_pulses_are_invisible_to_the_plc_but_show_as_endpoint_error(backend
     assert arc.complete and arc.x.endpoint_error == -5 and arc.y.endpoint_error == 0
 
 
-def test_reset_clears_a_latched_fault_and_the_next_cycle_runs_clean(backend, planned, clean, names,
-                                                                     tmp_path):
-    # E-stop while the tray advances (carriage at home), released 0.1 s later
+def test_reset_clears_a_latched_fault_and_the_run_goes_on_clean(backend, planned, clean, names,
+                                                                tmp_path):
+    # E-stop while the tray advances after row 1 (carriage at home, the
+    # seedling delivered), released 0.1 s later
     t_e = round(clean.gantry.log.tray_advances[0] - 0.1, 3)
     result = run(backend, planned, tmp_path, [EStop(t_e, t_e + 0.1)], rows=2, reset_after=0.3,
                  trace=False)
@@ -117,10 +117,78 @@ def test_reset_clears_a_latched_fault_and_the_next_cycle_runs_clean(backend, pla
     presses = [b for _, b in result.record.operator.presses]
     assert presses == ["Start", "Reset", "Start"]
     restart = result.record.operator.presses[-1][0]
+    # at home already: no recovery; the tray advance is done again, then row 2
+    windows = result.record.recorder.windows(result.record.sim_time_s)
+    assert RECOVER_MOVE not in [w.move_id for w in windows]
     after = [m for m in result.moves if m.t_start_s > restart]
-    assert [m.name for m in after][:4] == ["descent", "lift", "arc1", "arc1_return"]
+    assert [(m.name, m.row) for m in after] == [("descent", 2), ("lift", 2), ("arc2", 2),
+                                                ("arc2_return", 2)]
     assert all(m.complete and m.x.endpoint_error == 0 and m.y.endpoint_error == 0 for m in after)
     assert max(max(m.x.max_gap_ratio, m.y.max_gap_ratio) for m in after) <= 1.5
+    assert len(result.gantry.log.tray_advances) == 2
+
+
+def estop_mid_arc2(backend, planned, clean, tmp_path):
+    """Two rows; the E-stop mid-arc2 (row 2, a seedling held), released 0.1 s
+    later; Reset 0.3 s after the fault, then Start."""
+    arc = window(clean, "arc2")
+    t_e = round(arc.t_start_s + arc.planned_s / 2, 3)
+    return run(backend, planned, tmp_path, [EStop(t_e, t_e + 0.1)], rows=2, reset_after=0.3,
+               trace=False)
+
+
+@pytest.fixture(scope="module")
+def recovered(backend, planned, clean, tmp_path_factory):
+    return estop_mid_arc2(backend, planned, clean, tmp_path_factory.mktemp("recovered"))
+
+
+def test_start_after_a_fault_mid_arc_recovers_home_and_redoes_the_row(recovered, planned, names):
+    result = recovered
+    assert [code for _, code in result.plc_faults] == [names["ERR_ESTOP"]]   # no limit fault
+    assert result.record.stop_reason == "done"
+    restart = result.record.operator.presses[-1][0]
+    windows = result.record.recorder.windows(result.record.sim_time_s)
+    recovery = [w for w in windows if w.move_id == RECOVER_MOVE]
+    assert len(recovery) == 1 and recovery[0].t_start_s >= restart
+    assert recovery[0].row == 2                              # RowNo continues after Reset
+    # the arm was mid-arc: Y back to tray-mouth height first, then X home, each
+    # one constant-frequency train at the start-stop frequency
+    home_hz = (planned.config.motion.start_stop_speed_rpm * planned.config.drive.steps_per_rev
+               * planned.config.drive.microstepping / 60.0)
+    w = recovery[0]
+    for axis in (result.gantry.x, result.gantry.y):
+        bursts = [b for b in axis.log.bursts if w.t_start_s <= b[0] <= w.t_end_s]
+        assert len(bursts) == 1 and 1.0 / bursts[0][1] == pytest.approx(home_hz, rel=1e-6)
+    y_burst = next(b for b in result.gantry.y.log.bursts if w.t_start_s <= b[0] <= w.t_end_s)
+    x_burst = next(b for b in result.gantry.x.log.bursts if w.t_start_s <= b[0] <= w.t_end_s)
+    assert y_burst[3] == -1 and x_burst[3] == -1             # down from the arc, back towards home
+    assert y_burst[0] + (y_burst[2] - 1) * y_burst[1] < x_burst[0]    # Y done before X starts
+    # the gripper (closed: a seedling held mid-arc) opens at home before the descent
+    after = [m for m in result.moves if m.t_start_s > restart]
+    opened = [t for t, closed in result.gantry.log.gripper if not closed and w.t_end_s <= t]
+    assert opened and opened[0] < after[0].t_start_s
+    # then row 2 again from its descent, clean
+    assert [(m.name, m.row) for m in after] == [("descent", 2), ("lift", 2), ("arc2", 2),
+                                                ("arc2_return", 2)]
+    assert all(m.complete and m.x.endpoint_error == 0 and m.y.endpoint_error == 0 for m in after)
+    assert max(max(m.x.max_gap_ratio, m.y.max_gap_ratio) for m in after) <= 1.5
+    # and the arm home at the end
+    assert (result.gantry.x.position, result.gantry.y.position) == result.gantry.params.home_steps()
+
+
+def test_recovery_is_identical_on_both_backends(recovered, backend, planned, clean, tmp_path):
+    """The other backend's run of the same scenario gives the same record."""
+    other = "matiec" if backend == "engine" else "engine"
+    if backend == "engine":
+        from runner.toolchain import matiec_absent_reason
+        if matiec_absent_reason():
+            pytest.skip(matiec_absent_reason())
+    again = estop_mid_arc2(other, planned, clean, tmp_path)
+    assert to_jsonable(again.moves) == to_jsonable(recovered.moves)
+    assert to_jsonable(again.totals) == to_jsonable(recovered.totals)
+    assert again.record.recorder.changes == recovered.record.recorder.changes
+    assert again.gantry.x.log.bursts == recovered.gantry.x.log.bursts
+    assert again.gantry.y.log.bursts == recovered.gantry.y.log.bursts
 
 
 def test_stop_finishes_the_current_move_then_halts_and_start_resumes(backend, planned, clean,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from runner.backend import select_backend
@@ -25,9 +26,9 @@ STATUS = ("Busy", "Done", "Error", "CommandAborted")
 class Rig:
     """The FB on a backend, its pulse output on the PTO model."""
 
-    def __init__(self, backend_name: str):
+    def __init__(self, backend_name: str, sources: list[Path] = SOURCES):
         self.plc = select_backend(backend_name)
-        self.plc.load(SOURCES, DT)
+        self.plc.load(sources, DT)
         self.pto = PulseOutput(100_000.0)
         self.t = 0.0
         self.inputs = dict(Execute=False, Reverse=False, Abort=False, Reset=False)
@@ -54,8 +55,6 @@ class Rig:
 def rig(request):
     if request.param == "matiec":
         request.getfixturevalue("matiec")
-    else:
-        pytest.importorskip("runner.engine")
     return Rig(request.param)
 
 
@@ -73,6 +72,7 @@ def test_execute_edge_runs_the_table_to_done(rig):
     assert all(exclusive(s) for s in statuses)
     assert all(s["Busy"] or s["Done"] for s in statuses)     # one status always TRUE under Execute
     assert rig.pto.count == TOTAL and rig.pto.position == TOTAL
+    assert rig.out["Played"] == TOTAL          # signed pulses played, from Count
     assert not rig.out["Busy"] and not rig.out["Active"]
     # Done holds while Execute stays TRUE; the falling edge resets it
     assert rig.scan()["Done"]
@@ -116,7 +116,7 @@ def test_reverse_plays_last_section_first_backwards(rig):
     o = rig.scan(Execute=True, Reverse=True)
     assert o["Freq"] == pytest.approx(500.0) and not o["Dir"] and o["Preset"] == 10
     rig.until("Done")
-    assert rig.pto.position == -TOTAL
+    assert rig.pto.position == -TOTAL and rig.out["Played"] == -TOTAL
 
 
 def test_abort_ends_in_command_aborted_with_the_output_off_at_once(rig):
@@ -128,6 +128,10 @@ def test_abort_ends_in_command_aborted_with_the_output_off_at_once(rig):
     assert o["CommandAborted"] and not o["Busy"] and not o["Enable"]
     assert exclusive(o)
     assert rig.pto.count == count      # no pulse after the aborting scan
+    # the aborted command's partial count, taken in the very scan that aborted it
+    assert o["Played"] == rig.pto.position == count
+    for _ in range(3):
+        assert rig.scan()["Played"] == count     # kept until the next Execute edge
     # CommandAborted resets on the falling edge of Execute
     assert not rig.scan(Execute=False, Abort=False)["CommandAborted"]
 
@@ -147,6 +151,54 @@ def test_stalled_output_raises_a_latched_timeout_that_reset_clears(rig):
     o = rig.scan(Reset=False)
     assert not o["Error"] and o["ErrorID"] == 0
     rig.until("Done", Execute=True)    # and the next command runs clean
+
+
+# ---------------------------------------------------------------- ramps
+
+RAMP_SOURCES = SOURCES[:2] + [REPO / "tests" / "fixtures" / "fb_ramp.st"]
+
+
+@pytest.fixture(params=["engine", "matiec"])
+def ramp_rig(request):
+    if request.param == "matiec":
+        request.getfixturevalue("matiec")
+    return Rig(request.param, RAMP_SOURCES)
+
+
+def planned_instants(fs: float, fe: float, pulses: int, duration: float) -> np.ndarray:
+    """When the linear ramp fs -> fe over ``duration`` has emitted pulse k,
+    k = 1..pulses: the first root of (fe - fs) t^2 / (2 D) + fs t - k = 0, by
+    the schoolbook formula (the PLC uses another, cancellation-free form)."""
+    a = (fe - fs) / (2 * duration)
+    k = np.arange(1, pulses + 1, dtype=float)
+    disc = np.maximum(fs * fs + 4 * a * k, 0.0)     # 0 at a 0 Hz end: a double root
+    return (-fs + np.sqrt(disc)) / (2 * a)
+
+
+def test_a_ramp_to_and_from_0_hz_puts_every_pulse_on_its_planned_instant(ramp_rig):
+    """The Y axis at an arc's apex: 200 Hz down to 0 Hz, then back up the
+    other way.  Every pulse comes within half a scan of its instant on the
+    section's time law (the frequency is set once a scan, so a pulse period
+    that changes inside a scan is met on average), and the section ends, the
+    last pulse before the reversal at a 0 Hz end included, on their planned
+    instants to a few microseconds."""
+    o = ramp_rig.scan(Execute=True)
+    freqs = []
+    while not ramp_rig.out["Done"]:
+        o = ramp_rig.scan()
+        if o["Busy"]:
+            freqs.append(o["Freq"])
+        assert len(freqs) < 600
+    times, steps = ramp_rig.pto.log.pulse_times()
+    expected = np.concatenate((planned_instants(200.0, 0.0, 20, 0.2),
+                               0.2 + planned_instants(0.0, 200.0, 20, 0.2)))
+    assert len(times) == 40 and list(steps) == [1] * 20 + [-1] * 20
+    assert np.max(np.abs(times - expected)) < 0.5 * DT
+    ends = [19, 39]
+    assert np.max(np.abs(times[ends] - expected[ends])) < 0.01 * DT
+    assert min(freqs) > 0.0                       # never 0 Hz with pulses left
+    assert ramp_rig.pto.position == 0 and ramp_rig.out["Played"] == 0
+    assert len(ramp_rig.pto.log.starts) == 1       # one train, reversed at the queued switch
 
 
 # ---------------------------------------------------------------- PA_Move2
@@ -185,8 +237,6 @@ class Move2Rig(Rig):
 def move2(request):
     if request.param == "matiec":
         request.getfixturevalue("matiec")
-    else:
-        pytest.importorskip("runner.engine")
     return Move2Rig(request.param)
 
 

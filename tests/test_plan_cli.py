@@ -195,3 +195,15 @@ def test_sections_shorter_than_two_scans_are_refused(tmp_path, capsys):
     assert err.count("\n") == 1 and "shorter than 2 scans of plc.scan_time_s" in err
     # 255 sections at the default 1 ms scan: the shortest (lift) section is ~3.9 ms
     assert main(["plan", "--sections", "255"]) == 0
+
+
+def test_sections_too_short_for_whole_pulses_are_warned_about(capsys):
+    """2 / dt**2 pulses/s^2 of rounding exceeds 0.1 m/s^2 (2000 pulses/s^2)
+    for sections under sqrt(2 / 2000) = 31.6 ms: at 40 sections the lift's
+    25 ms sections are warned about, the arcs' (46 ms, 70 ms) are not."""
+    assert main(["plan"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert main(["plan", "--sections", "40"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert [line.split(":")[2].strip() for line in err] == ["move lift", "move descent"]
+    assert all(line.startswith("pickarm: warning: ") and "planning.sections" in line for line in err)

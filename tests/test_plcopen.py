@@ -199,7 +199,6 @@ def test_duplicate_names_are_refused():
 # ---------------------------------------------------------------- the command
 
 def _needs_project():
-    pytest.importorskip("codegen.plan")
     if not (REPO / "plc" / "pa_types.st").is_file():
         pytest.skip("plc/ not written yet")
 

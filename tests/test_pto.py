@@ -142,6 +142,7 @@ def test_blocked_output_freezes_the_count():
 def reference(intervals, max_hz):
     """Pulse by pulse, straight from the contract: absolute next-pulse times."""
     count, pos, enabled, next_t, emitting, taken = 0, 0, False, None, False, None
+    last_f = 0.0   # frequency of the train in progress (read only while emitting)
     times = []
     for t0, dt, r in intervals:
         t1 = t0 + dt

@@ -5,7 +5,8 @@ The loop and the metrics are tested against a Python stand-in controller
 CycleTables through the PTO interface the way the ST program does: preset
 count, one queued next section, sections ended by count.  The real soft PLC
 (embedded engine, and matiec when present) runs the same default scenario in
-the tests at the end of this file.
+the tests at the end of this file; how its path deviation falls with the
+section count and shape is in tests/test_tracking.py.
 """
 
 from __future__ import annotations
@@ -258,30 +259,6 @@ def test_table8_points_follow_the_circle(default_run):
         assert abs(dev) < 1e-3          # within a millimetre at 10 sections
 
 
-def deviation(config, sections, shape="constant"):
-    result, _ = standin_run(config, rows=1, sections=sections, shape=shape)
-    assert all(m.complete for m in result.moves)
-    return result.totals.path_max_m, result.totals.path_rms_m
-
-
-def test_more_sections_shrink_the_path_deviation_to_the_pulse_resolution(config):
-    """The staircase's chord error falls with the section count until the pulse
-    grid (one step = 50 um) is the floor: at 100 sections the chord error of the
-    ~0.13 m arc is (0.13 / 100)^2 / (8 r) ~ 1 um, far below one step."""
-    step = 1.0 / config.steps_per_m
-    d10, d40, d100 = (deviation(config, n) for n in (10, 40, 100))
-    assert d10[0] > 2 * d40[0] and d10[1] > 2 * d40[1]
-    assert d10[0] > 4 * step                    # 10 sections: the chords dominate
-    assert d40[0] < 2 * step and d100[0] < 2 * step
-    assert d40[1] < step and d100[1] < step     # RMS within one step: the quantisation floor
-
-
-def test_ramped_sections_follow_the_curve_closer_than_the_staircase(config):
-    stair = deviation(config, 10, "constant")
-    ramp = deviation(config, 10, "ramp")
-    assert ramp[1] < stair[1]
-
-
 def test_same_seed_same_run(config, tmp_path):
     a, _ = standin_run(config, rows=1, trace=tmp_path / "a.csv")
     b, _ = standin_run(config, rows=1, trace=tmp_path / "b.csv")
@@ -310,8 +287,6 @@ def test_unwritable_trace_is_a_one_line_error(tmp_path):
 def real_backend(request, name):
     if name == "matiec":
         request.getfixturevalue("matiec")
-    else:
-        pytest.importorskip("runner.engine")
     return name
 
 
@@ -465,7 +440,6 @@ def test_same_configuration_and_seed_give_byte_identical_traces(backend, capsys,
 
 
 def test_auto_backend_is_the_engine_without_matiec(monkeypatch, tmp_path):
-    pytest.importorskip("runner.engine")
     monkeypatch.delenv("IEC2C", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))            # no iec2c anywhere
     assert select_backend("auto").name == "engine"

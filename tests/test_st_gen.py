@@ -18,7 +18,8 @@ from runner.cli import main
 from conftest import REPO
 
 SHA = "0123456789abcdef" * 4
-PARAMS = SequenceParams(rows=16, grip_us=100_000, release_us=100_000, scan_us=1000)
+PARAMS = SequenceParams(rows=16, grip_us=100_000, release_us=100_000, scan_us=1000,
+                        home_hz=real_value(333.333))
 
 
 # ---------------------------------------------------------------- sample tables
@@ -216,7 +217,7 @@ def test_too_many_sections_and_bad_header_and_params_are_refused():
         render_tables(tables, header_for(tables, SHA, "exact *)", "0.1.0"), PARAMS, 1e5)
     with pytest.raises(TableError, match="fit INT"):
         render_tables(tables, header_for(tables, SHA, "exact", "0.1.0"),
-                      SequenceParams(40_000, 1, 1, 1), 1e5)
+                      SequenceParams(40_000, 1, 1, 1, 333.0), 1e5)
 
 
 def test_negative_duration_is_refused():
@@ -259,18 +260,8 @@ def test_blark_parses_the_parameter_function():
 
 # ---------------------------------------------------------------- the command
 
-def _plan_available() -> bool:
-    try:
-        import codegen.plan  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
-needs_plan = pytest.mark.skipif(not _plan_available(), reason="codegen.plan not available yet")
-
-
-@needs_plan
 def test_pickarm_st_writes_the_planners_whole_pulses(tmp_path, capsys):
     from codegen.config import config_sha256, load_config
     from codegen.plan import plan
@@ -295,7 +286,6 @@ def test_pickarm_st_writes_the_planners_whole_pulses(tmp_path, capsys):
     assert (again / TABLES_FILE).read_bytes() == (tmp_path / TABLES_FILE).read_bytes()
 
 
-@needs_plan
 def test_committed_generated_file_is_up_to_date(tmp_path):
     committed = REPO / "plc" / "generated" / TABLES_FILE
     if not committed.is_file():
@@ -305,7 +295,6 @@ def test_committed_generated_file_is_up_to_date(tmp_path):
         "plc/generated is stale: run `pickarm st`"
 
 
-@needs_plan
 def test_overrides_change_the_hash(tmp_path):
     assert main(["st", "--out", str(tmp_path / "a")]) == 0
     assert main(["st", "--sections", "12", "--out", str(tmp_path / "b")]) == 0
@@ -314,7 +303,6 @@ def test_overrides_change_the_hash(tmp_path):
     assert b.sections == 12 and a.config_sha256 != b.config_sha256
 
 
-@needs_plan
 def test_unwritable_out_is_one_line_exit_2_and_leaves_nothing(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
@@ -326,7 +314,6 @@ def test_unwritable_out_is_one_line_exit_2_and_leaves_nothing(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
 
 
-@needs_plan
 def test_read_only_out_directory_leaves_no_temporary_files(tmp_path, capsys):
     import os
     out = tmp_path / "ro"
@@ -342,7 +329,6 @@ def test_read_only_out_directory_leaves_no_temporary_files(tmp_path, capsys):
         out.chmod(0o700)
 
 
-@needs_plan
 def test_frequency_above_the_pulse_output_is_exit_2_and_writes_nothing(tmp_path, capsys):
     config = tmp_path / "slow.toml"
     config.write_text("[plc]\nmax_pulse_hz = 500.0\n", encoding="utf-8")

@@ -93,7 +93,7 @@ def test_header_and_parameter_changes_are_shown(tmp_path, capsys):
     base = cycle()
     a = write(tmp_path / "a.st", base)
     b = write(tmp_path / "b.st", base, sha=OTHER_SHA, method="paper",
-              params=SequenceParams(20, 100_000, 150_000, 1000))
+              params=SequenceParams(20, 100_000, 150_000, 1000, 400.0))
     assert run(a, b) == 1
     out = capsys.readouterr().out
     assert re.search(rf"config sha256 +{SHA} +-> +{OTHER_SHA}", out)

@@ -127,7 +127,8 @@ Y.StartHz[10] :=  437.815; Y.EndHz[10] :=  437.815; Y.Pulses[10] :=  44; Y.Forwa
 PA_LoadDescent := TRUE;
 END_FUNCTION
 
-(* sequence parameters: rows per tray, gripper dwell times and scan time in us *)
+(* sequence parameters: rows per tray, gripper dwell times and scan time in us, *)
+(* start-stop frequency in pulses/s (the recovery moves to home) *)
 FUNCTION PA_LoadParams : BOOL
 VAR_IN_OUT
     P : PA_PARAMS;
@@ -136,5 +137,6 @@ P.Rows      := 16;
 P.GripUs    := 100000;
 P.ReleaseUs := 100000;
 P.ScanUs    := 1000;
+P.HomeHz    := 333.333;
 PA_LoadParams := TRUE;
 END_FUNCTION

@@ -42,7 +42,7 @@ VAR
     YPreset     AT %QD6 : UDINT;
     YNextFreq   AT %QD7 : REAL;
     YNextCount  AT %QD8 : UDINT;
-    MoveId      AT %QW9 : INT;      (* 0 idle, 1 lift, 2 arc1, 3 arc1 return, 4 arc2, 5 arc2 return, 6 descent *)
+    MoveId      AT %QW9 : INT;      (* 0 idle, 1 lift, 2 arc1, 3 arc1 return, 4 arc2, 5 arc2 return, 6 descent, 7 recover *)
     SectionNo   AT %QW10 : INT;     (* section now playing, 0 when idle *)
     ErrorID     AT %QW11 : WORD;    (* latched fault code, plc/README.md *)
     RowNo       AT %QW12 : INT;     (* row now being handled *)
