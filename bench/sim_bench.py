@@ -126,10 +126,6 @@ def stages(build: Path) -> dict[str, float]:
     return {name: t - marks[i][1] for i, (name, t) in enumerate(marks[1:])}
 
 
-#: What the simulate path imports before codegen/st.py needs importlib.metadata.
-PRELOAD = "argparse, json, numpy, codegen.config, codegen.plan, runner.cbuild, runner.gantry, runner.metrics"
-
-
 def import_cost(module: str, preload: str = "", runs: int = RUNS) -> float:
     """Median seconds a fresh interpreter needs to import ``module`` after
     ``preload`` (comma-separated modules), start-up and preload excluded."""
@@ -305,7 +301,6 @@ def run() -> str:
         python_start, split = stage_breakdown(build)
         total = python_start + sum(split.values())
         numpy_ms = import_cost("numpy") * 1e3
-        metadata_ms = import_cost("importlib.metadata", PRELOAD) * 1e3
         lines += [
             "",
             "Where a whole `pickarm simulate --rows 16 --backend matiec --json` process spends its "
@@ -317,11 +312,12 @@ def run() -> str:
             *(f"| {name} | {seconds * 1e3:.1f} |" for name, seconds in split.items()),
             f"| total | {total * 1e3:.1f} |",
             "",
-            f"Of the imports, numpy alone takes {numpy_ms:.0f} ms in a fresh interpreter and "
-            f"`importlib.metadata` (the version stamp of the generated file, `codegen/st.py`) "
-            f"{metadata_ms:.0f} ms more once the other modules are loaded; the rest is the modules of `codegen/` and `runner/` (their "
-            "dataclasses and regular expressions) and the standard library they use (dataclasses "
-            "pulls in inspect, the configuration tomllib).",
+            f"Of the imports, numpy alone takes {numpy_ms:.0f} ms in a fresh interpreter; the rest "
+            "is the modules of `codegen/` and `runner/` (their dataclasses and regular "
+            "expressions) and the standard library they use (dataclasses pulls in inspect, the "
+            "configuration tomllib). A 500x run has 229 ms for all of it: the simulate path "
+            "would have to avoid numpy and most of `codegen/` (a plan cached by configuration "
+            "hash, metrics without numpy).",
         ]
     lines += [
         "",

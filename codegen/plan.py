@@ -319,7 +319,6 @@ def plan(config: Config, method: str | None = None, sections: int | None = None)
     lift = lift_table(config, profile)
     check_frequencies(lift, config.plc.max_pulse_hz)
     tables = CycleTables(lift, t1.table, t2.table, lift.reversed("descent"))
-    check_section_scans(tables, config.plc.scan_time_s)
     return Plan(config, t1, t2, tables, profile)
 
 

@@ -364,13 +364,27 @@ def generate(config, method: str | None = None, sections: int | None = None) -> 
 
 def generate_planned(config, method: str | None = None, sections: int | None = None):
     """:func:`generate`, and the plan the tables came from (for its warnings)."""
-    from .config import config_sha256, config_with
+    from .config import config_with
     from .plan import plan
 
-    config = config_with(config, method=method, sections=sections)
-    planned = plan(config)
-    tables = planned.tables
-    header = header_for(tables, config_sha256(config), config.planning.method)
-    text = render_tables(tables, header, params_from_config(config),
+    planned = plan(config_with(config, method=method, sections=sections))
+    return {TABLES_FILE: plan_tables_text(planned)}, planned
+
+
+def plan_tables_text(planned) -> str:
+    """The text of ``pa_tables.st`` for a plan: what ``pickarm st`` writes and
+    what the soft PLC loads.
+
+    Besides what :func:`render_tables` refuses, refuses sections too short for
+    the PLC's scan (``codegen.plan.check_section_scans``): a plan may have them,
+    a table the PLC plays may not.
+    """
+    from .config import config_sha256
+    from .plan import check_section_scans
+
+    config = planned.config
+    header = header_for(planned.tables, config_sha256(config), config.planning.method)
+    text = render_tables(planned.tables, header, params_from_config(config),
                          float(config.plc.max_pulse_hz))
-    return {TABLES_FILE: text}, planned
+    check_section_scans(planned.tables, config.plc.scan_time_s)
+    return text

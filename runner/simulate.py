@@ -289,13 +289,9 @@ def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, 
 def write_tables(plan, out_dir: Path) -> Path:
     """The generated tables of ``plan`` as ``out_dir/pa_tables.st`` (atomic)."""
     from codegen.atomic import write_atomic
-    from codegen.config import config_sha256
-    from codegen.st import TABLES_FILE, header_for, params_from_config, render_tables
+    from codegen.st import TABLES_FILE, plan_tables_text
 
-    config = plan.config
-    header = header_for(plan.tables, config_sha256(config), config.planning.method)
-    text = render_tables(plan.tables, header, params_from_config(config),
-                         float(config.plc.max_pulse_hz))
+    text = plan_tables_text(plan)
     path = Path(out_dir) / TABLES_FILE
     try:
         if path.read_text(encoding="utf-8") == text:

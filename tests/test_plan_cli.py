@@ -185,17 +185,22 @@ def test_a_lengthened_move_says_so_under_its_time_law(capsys):
     assert "sections lengthened to 2.80500 s" in blocks[1]
 
 
-def test_sections_shorter_than_two_scans_are_refused(tmp_path, capsys):
+def test_sections_shorter_than_two_scans_are_planned_but_not_played(tmp_path, capsys):
     """The PLC queues one section ahead and the pulse output takes one queued
-    section per scan: a section under two scans cannot be played seamlessly."""
+    section per scan: a section under two scans cannot be played seamlessly.
+    Planning such sections is fine (the benchmark plans 1000); writing them as
+    a PLC table, or simulating them, is refused."""
     cfg = tmp_path / "slow_scan.toml"
     cfg.write_text("[plc]\nscan_time_s = 0.25\n", encoding="utf-8")
-    assert main(["plan", "--config", str(cfg)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "shorter than 2 scans of plc.scan_time_s" in err
-    # 255 sections at the default 1 ms scan: the shortest (lift) section is ~3.9 ms
-    assert main(["plan", "--sections", "255"]) == 0
-
+    assert main(["plan", "--config", str(cfg)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "st"
+    for argv in (["st", "--out", str(out)], ["simulate", "--backend", "engine", "--build", str(tmp_path / "b")]):
+        assert main(argv + ["--config", str(cfg)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "shorter than 2 scans of plc.scan_time_s" in err
+    assert not out.exists()
+    assert main(["plan", "--sections", "1000"]) == 0
 
 def test_sections_too_short_for_whole_pulses_are_warned_about(capsys):
     """2 / dt**2 pulses/s^2 of rounding exceeds 0.1 m/s^2 (2000 pulses/s^2)
