@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -371,9 +370,14 @@ def export_project(config, plc_dir: Path, method: str | None = None,
                        scan_us=params_from_config(config).scan_us, created=creation_time())
     data = to_bytes(build_project(units, info))
     schema = load_schema()
-    if schema is None:
-        print(f"pickarm: warning: PLCopen schema not found ({DEFAULT_XSD}; set PLCOPEN_XSD): "
-              "the XML was not validated", file=sys.stderr)
-    else:
+    if schema is not None:
         validate(data, schema)
     return data
+
+
+def schema_missing_warning() -> str | None:
+    """What to tell the user when the export could not be validated."""
+    if load_schema() is not None:
+        return None
+    path = os.environ.get("PLCOPEN_XSD") or DEFAULT_XSD
+    return f"PLCopen schema not found ({path}; set PLCOPEN_XSD): the XML was not validated"

@@ -46,11 +46,14 @@ def cmd_diff(args: argparse.Namespace) -> int:
 
 def cmd_xml(args: argparse.Namespace) -> int:
     """Export types, POUs and freshly generated tables as PLCopen TC6 XML."""
-    from .plcopen import export_project
+    from .plcopen import export_project, schema_missing_warning
 
     config = _load(args)
     data = export_project(config, args.plc, method=args.method, sections=args.sections)
     print(f"wrote {write_atomic(args.out, data)}")
+    warning = schema_missing_warning()
+    if warning:
+        print(f"pickarm: warning: {warning}", file=sys.stderr)
     return 0
 
 

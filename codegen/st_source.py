@@ -346,6 +346,17 @@ def parse_value(cur: _Cursor) -> Value:
     return SimpleValue(_simple_text(cur, tokens))
 
 
+def _typed(cur: _Cursor):
+    """``: TYPE`` and an optional ``:= init``, as (type, init or None)."""
+    cur.take(":")
+    spec = parse_type(cur)
+    init = None
+    if cur.peek() is not None and cur.peek().text == ":=":
+        cur.take()
+        init = parse_value(cur)
+    return spec, init
+
+
 def _declaration(cur: _Cursor) -> list[VarDecl]:
     """``a, b AT %IX0.0 : TYPE := init; (* comment *)`` as one VarDecl per name."""
     names = [cur.name()]
@@ -359,12 +370,7 @@ def _declaration(cur: _Cursor) -> list[VarDecl]:
         if t.kind != "address":
             raise cur.fail(f"expected an address after AT, got {t.text!r}", t)
         address = t.text
-    cur.take(":")
-    spec = parse_type(cur)
-    init = None
-    if cur.peek() is not None and cur.peek().text == ":=":
-        cur.take()
-        init = parse_value(cur)
+    spec, init = _typed(cur)
     end = cur.take(";")
     comment = cur.trailing_comment(end)
     return [VarDecl(n, spec, init, address, comment) for n in names]
@@ -396,12 +402,7 @@ def _type_block(cur: _Cursor, comment: str | None) -> list[TypeDecl]:
     decls = []
     while cur.word() != "END_TYPE":
         name = cur.name()
-        cur.take(":")
-        spec = parse_type(cur)
-        init = None
-        if cur.peek() is not None and cur.peek().text == ":=":
-            cur.take()
-            init = parse_value(cur)
+        spec, init = _typed(cur)
         cur.take(";")
         decls.append(TypeDecl(name, spec, init, comment))
     cur.take("END_TYPE")

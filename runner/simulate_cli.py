@@ -15,11 +15,30 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import random
 import sys
+import time
 from pathlib import Path
 
 from codegen.errors import PickarmError
+
+#: When this module was imported: the fallback start of the process.
+_IMPORTED = time.monotonic()
+
+
+def process_elapsed_s() -> float:
+    """Seconds since this process started (interpreter start-up included, at
+    the kernel's clock-tick resolution), or since pickarm was imported where
+    /proc cannot tell."""
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:
+            start_ticks = int(fh.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime", encoding="ascii") as fh:
+            uptime = float(fh.read().split()[0])
+        return max(0.0, uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return time.monotonic() - _IMPORTED
 
 from .backend import BACKEND_NAMES
 
@@ -160,6 +179,9 @@ def result_json(result) -> dict:
         "scans": result.record.scans,
         "wall_s": result.record.wall_s,
         "real_time_factor": to_jsonable(result.real_time_factor),
+        # the whole process so far: start-up, planning, ST, build and the loop
+        "process_wall_s": (process := process_elapsed_s()),
+        "process_real_time_factor": result.record.sim_time_s / process if process > 0 else None,
         "stop_reason": result.record.stop_reason,
         "loop": result.record.loop,
         "moves": moves,
@@ -167,6 +189,11 @@ def result_json(result) -> dict:
         "faults": fault_names(result),
         "trace": str(result.trace) if result.trace else None,
     }
+
+
+def _process_rtf(sim_time_s: float) -> str:
+    elapsed = process_elapsed_s()
+    return f"{elapsed:.2f} s, {sim_time_s / elapsed:.1f}x" if elapsed > 0 else "-"
 
 
 def _per_axis(d: dict | None) -> str:
@@ -183,8 +210,8 @@ def format_result(result) -> str:
     rtf = result.real_time_factor
     lines = [
         f"backend {result.backend}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
-        f"{result.scan_time_s * 1e3:g} ms, wall {r.wall_s:.3f} s, {rtf:.1f}x real time"
-        f" ({r.loop} scan loop)",
+        f"{result.scan_time_s * 1e3:g} ms; {r.loop} scan loop {r.wall_s:.3f} s wall, "
+        f"{rtf:.1f}x real time; whole process so far {_process_rtf(r.sim_time_s)}",
         f"rows {result.rows}, ended: {r.stop_reason}",
         "",
         "  #  move          row  duration  planned   diff ms  drift ms  gap/T  starts X/Y"

@@ -285,3 +285,13 @@ def test_creation_time_is_fixed_unless_source_date_epoch_is_set(monkeypatch):
     assert creation_time() == ProjectInfo.created
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "86400")
     assert creation_time() == "1970-01-02T00:00:00"
+
+
+def test_export_without_the_schema_says_it_was_not_validated(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("PLCOPEN_XSD", str(tmp_path / "absent.xsd"))
+    out = tmp_path / "p.xml"
+    assert main(["xml", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err == f"pickarm: warning: PLCopen schema not found ({tmp_path / 'absent.xsd'}; " \
+                  "set PLCOPEN_XSD): the XML was not validated\n"
+    assert out.read_bytes().startswith(b"<?xml")

@@ -483,3 +483,14 @@ def test_iomap_requires_every_contract_signal():
     iomap = parse_iomap("PROGRAM SoftPlc\nVAR\n Start AT %IX0.0 : BOOL;\nEND_VAR\nEND_PROGRAM", "x.st")
     with pytest.raises(PickarmError, match="signal Stop missing"):
         check_required(iomap)
+
+
+def test_process_time_counts_start_up_as_well_as_the_loop(tmp_path, capsys):
+    """The issue's real-time factor is for the whole process; the report gives
+    it beside the scan loop's own."""
+    from runner.cli import main
+    assert main(["simulate", "--backend", "engine", "--rows", "1", "--json",
+                 "--build", str(tmp_path / "b")]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["process_wall_s"] >= d["wall_s"] > 0
+    assert d["process_real_time_factor"] == pytest.approx(d["simulated_s"] / d["process_wall_s"])
