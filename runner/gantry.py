@@ -294,6 +294,11 @@ class Gantry(Plant):
         }
 
 
+def unfired_faults(gantry: "Gantry") -> list[Fault]:
+    """The injected faults whose time the run never reached."""
+    return [f for f in gantry.faults if _fault_label(f) not in gantry.log.fault_times]
+
+
 def _fault_label(fault: Fault) -> str:
     axis = getattr(fault, "axis", None)
     return f"{fault.name}:{axis}" if axis else fault.name

@@ -152,6 +152,15 @@ def faulted(result) -> bool:
     return result.faulted or bool(result.injected)
 
 
+def unfired(result) -> list[str]:
+    """Injected faults the run ended before: said, so that a clean run is not
+    mistaken for a fault the PLC survived."""
+    from .gantry import unfired_faults
+    return [f"fault {f.name}{':' + f.axis if hasattr(f, 'axis') else ''} at {f.at_s:g} s was not "
+            f"injected: the run ended at {result.record.sim_time_s:.3f} s"
+            for f in unfired_faults(result.gantry)]
+
+
 def fault_names(result) -> list[str]:
     """Every fault of the run by name: injected ones, the PLC's, an unfinished run."""
     from .simulate import error_names, fault_label
@@ -187,6 +196,7 @@ def result_json(result) -> dict:
         "moves": moves,
         "totals": to_jsonable(result.totals),
         "faults": fault_names(result),
+        "unfired_faults": unfired(result),
         "trace": str(result.trace) if result.trace else None,
     }
 
@@ -245,6 +255,7 @@ def format_result(result) -> str:
         lines.append(f"Table 8 check points, Y deviation in mm along trajectory 1: {points}")
     faults = fault_names(result)
     lines.append("faults: " + ("; ".join(faults) if faults else "none"))
+    lines += [f"note: {text}" for text in unfired(result)]
     if result.trace:
         lines.append(f"trace: {result.trace}")
     return "\n".join(lines) + "\n"

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -209,3 +211,12 @@ def test_stop_finishes_the_current_move_then_halts_and_start_resumes(backend, pl
     arc, back = resumed.moves[2], resumed.moves[3]
     # the halt (at least 0.5 s) sits between the arc and the rest of the row
     assert back.t_start_s - (arc.t_start_s + arc.duration_s) >= 0.5
+
+
+def test_a_fault_the_run_never_reached_is_reported_not_dropped(tmp_path, capsys):
+    from runner.cli import main
+    assert main(["simulate", "--backend", "engine", "--rows", "1", "--json", "--fault", "estop@1e6",
+                 "--build", str(tmp_path / "b")]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["faults"] == [] and len(d["unfired_faults"]) == 1
+    assert d["unfired_faults"][0].startswith("fault estop at 1e+06 s was not injected: the run ended at ")
