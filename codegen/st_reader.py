@@ -29,6 +29,9 @@ _HEADER = re.compile(r"\(\* pickarm (\S+) \| config sha256 ([0-9a-f]{64}) \| met
 _MOVE = re.compile(r"\(\* move (\w+) \| X net ([+-]\d+) pulses \| Y net ([+-]\d+) pulses \| "
                    r"planned (\d+) us \*\)\Z")
 _COMMENT = re.compile(r"\(\*(?:(?!\*\)).)*\*\)\Z")
+#: How every generated file begins: a file that starts so claims to be one and
+#: is read (and refused if need be) as one, never as hand-written ST.
+_HEADER_START = re.compile(r"\(\* pickarm \S+ \| config sha256 [0-9a-f]{64} \|")
 _SECTIONS = re.compile(r"([XY])\s*\.\s*Sections\s*:=\s*(\d+)\s*;\Z")
 
 
@@ -157,6 +160,12 @@ def _read_params(cur: _Lines) -> SequenceParams:
     cur.expect("PA_LoadParams := TRUE ;")
     cur.expect("END_FUNCTION")
     return SequenceParams(*values)
+
+
+def has_generated_header(text: str) -> bool:
+    """Whether ``text`` starts as :func:`codegen.st.header_comment` writes a
+    file's first line (the rest of the header is checked by :func:`read_tables`)."""
+    return _HEADER_START.match(text) is not None
 
 
 def read_tables(text: str, source: str = "<text>") -> GeneratedTables:

@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from codegen.errors import PickarmError
+from codegen.st_comments import blank_comments
 
 from .toolchain import Matiec
 
@@ -87,25 +88,12 @@ LOCATED_TYPES: dict[str, tuple[int, str]] = {
 # ---------------------------------------------------------------------------
 # Source ordering and concatenation
 
-_COMMENT = re.compile(r"\(\*.*?\*\)", re.S)
-_STRING = re.compile(r"'(?:[^'$]|\$.)*'|\"(?:[^\"$]|\$.)*\"")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _POU = re.compile(r"^\s*(FUNCTION_BLOCK|FUNCTION|PROGRAM)\s+([A-Za-z_][A-Za-z0-9_]*)", re.M | re.I)
 _CONFIGURATION = re.compile(r"^[ \t]*CONFIGURATION\b", re.M | re.I)
 _TYPE_BLOCK = re.compile(r"\bTYPE\b(.*?)\bEND_TYPE\b", re.S | re.I)
 _DECL = re.compile(r"\b([A-Za-z_][A-Za-z0-9_]*)\s*:(?!=)")
 _STRUCT_WORD = re.compile(r"\b(END_STRUCT|STRUCT)\b", re.I)
-
-
-def strip_comments(text: str) -> str:
-    """``text`` with comments and string literals blanked, line breaks kept,
-    so that positions and line numbers still match the original."""
-    def blank(match: re.Match) -> str:
-        return _NOT_NEWLINE.sub(" ", match.group(0))
-    return _STRING.sub(blank, _COMMENT.sub(blank, text))
-
-
-_NOT_NEWLINE = re.compile(r"[^\n]")
 
 
 @dataclass(frozen=True)
@@ -136,7 +124,7 @@ def read_unit(path: Path) -> SourceUnit:
 def _index_unit(path: Path, text: str) -> SourceUnit:
     """The index of one source text; memoised, because a load reads every
     source twice (the build, then the I/O map) and only the text matters."""
-    code = strip_comments(text)
+    code = blank_comments(text, strings=True)  # offsets and line numbers kept
     config = _CONFIGURATION.search(code)
     if config:
         line = code.count("\n", 0, config.start()) + 1

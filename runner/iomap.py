@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codegen.errors import PickarmError
+from codegen.st_comments import blank_comments
 
 #: IEC types allowed per address size letter (X bit, B byte, W word, D double word).
 _TYPES_BY_SIZE = {
@@ -25,7 +26,6 @@ _TYPES_BY_SIZE = {
     "L": {"LINT", "ULINT", "LWORD", "LREAL"},
 }
 
-_COMMENT = re.compile(r"\(\*.*?\*\)", re.S)
 _PROGRAM = re.compile(r"\bPROGRAM\s+SoftPlc\b(.*?)\bEND_PROGRAM\b", re.S | re.I)
 _LOCATED = re.compile(
     r"\b([A-Za-z][A-Za-z0-9_]*)\s+AT\s+%([IQM])([XBWDL]?)(\d+(?:\.\d+)*)\s*:\s*([A-Za-z]+)\s*(?::=[^;]*)?;",
@@ -84,11 +84,6 @@ class IoMap:
         return [s.name for s in self.signals]
 
 
-def _blank_comments(text: str) -> str:
-    """Comments replaced by spaces and their newlines kept, so line numbers hold."""
-    return _COMMENT.sub(lambda m: re.sub(r"[^\n]", " ", m.group(0)), text)
-
-
 def parse_iomap(text: str, source: str = "softplc.st") -> IoMap:
     """Read the located variables of PROGRAM SoftPlc from ST ``text``.
 
@@ -96,7 +91,7 @@ def parse_iomap(text: str, source: str = "softplc.st") -> IoMap:
     PROGRAM SoftPlc, no located variable, an address size that does not fit the
     type, or a name or address declared twice.
     """
-    clean = _blank_comments(text)
+    clean = blank_comments(text)  # line numbers kept
     program = _PROGRAM.search(clean)
     if program is None:
         raise PickarmError(f"{source}: no PROGRAM SoftPlc")

@@ -4,6 +4,7 @@ float32 arithmetic, C rules written out) or from matiec's library sources."""
 
 from __future__ import annotations
 
+import re
 import statistics
 import time
 from pathlib import Path
@@ -422,60 +423,137 @@ def test_syntax_error_names_file_and_line(tmp_path):
         load(tmp_path, text)
 
 
-TABLE_TYPES = """
-TYPE T_HZ : ARRAY[1..4] OF REAL; END_TYPE
-TYPE T_TAB :
+# ---------------------------------------------------------------------------
+# Generated tables: read by codegen/st_reader.py, played as native functions
+
+def table_types(bound: int = 4, udint: str = "UDINT") -> str:
+    """plc/pa_types.st's types with arrays of ``bound`` elements, and a
+    PROGRAM that calls every generated function."""
+    return f"""
+TYPE PA_REALS : ARRAY[1..{bound}] OF REAL; END_TYPE
+TYPE PA_UDINTS : ARRAY[1..{bound}] OF {udint}; END_TYPE
+TYPE PA_BOOLS : ARRAY[1..{bound}] OF BOOL; END_TYPE
+TYPE PA_AXIS_TABLE :
 STRUCT
     Sections : INT;
-    Hz       : T_HZ;
-    Fwd      : ARRAY[1..4] OF BOOL;
+    StartHz : PA_REALS;
+    EndHz : PA_REALS;
+    Pulses : PA_UDINTS;
+    Forward : PA_BOOLS;
+    DurationUs : PA_UDINTS;
+END_STRUCT;
+END_TYPE
+TYPE PA_PARAMS :
+STRUCT
+    Rows : INT;
+    GripUs : UDINT;
+    ReleaseUs : UDINT;
+    ScanUs : UDINT;
+    HomeHz : REAL;
 END_STRUCT;
 END_TYPE
 PROGRAM P
 VAR
-  Tab : T_TAB;
+  LiftX, LiftY, Arc1X, Arc1Y, Arc2X, Arc2Y, DescX, DescY : PA_AXIS_TABLE;
+  Par : PA_PARAMS;
   Ok : BOOL;
 END_VAR
-Ok := PA_LoadTest(X := Tab);
+Ok := PA_LoadLift(X := LiftX, Y := LiftY);
+Ok := PA_LoadArc1(X := Arc1X, Y := Arc1Y) AND Ok;
+Ok := PA_LoadArc2(X := Arc2X, Y := Arc2Y) AND Ok;
+Ok := PA_LoadDescent(X := DescX, Y := DescY) AND Ok;
+Ok := PA_LoadParams(P := Par) AND Ok;
 END_PROGRAM
 """
 
-TABLE = """(* pickarm 0.1.0 | config sha256 {sha} | method exact | shape constant | sections 2 *)
-FUNCTION PA_LoadTest : BOOL
-VAR_IN_OUT
-    X : T_TAB;
-END_VAR
-X.Sections := 2;
-X.Hz[ 1] :=  517.840; X.Fwd[ 1] := TRUE;
-X.Hz[ 2] :=    0.100; X.Fwd[ 2] := FALSE;
-{extra}PA_LoadTest := TRUE;
-END_FUNCTION
-"""
+
+@pytest.fixture(scope="module")
+def tables_text() -> str:
+    """The default configuration's tables in 3 sections, as `pickarm st` writes them."""
+    from codegen.config import load_config
+    from codegen.st import TABLES_FILE, generate
+    return generate(load_config(None), sections=3)[TABLES_FILE]
 
 
-def _table_program(tmp_path: Path, extra: str = "") -> EngineBackend:
-    (tmp_path / "types.st").write_text(TABLE_TYPES, encoding="utf-8")
-    # not under generated/: recognised by the generator's header line
-    (tmp_path / "tables.st").write_text(TABLE.format(sha="0" * 64, extra=extra), encoding="utf-8")
+def _table_program(tmp_path: Path, text: str, types: str | None = None,
+                   name: str = "tables.st") -> EngineBackend:
+    (tmp_path / "types.st").write_text(types or table_types(), encoding="utf-8")
+    (tmp_path / name).write_text(text, encoding="utf-8")
     b = EngineBackend()
-    b.load([tmp_path / "types.st", tmp_path / "tables.st"], 0.001)
+    b.load([tmp_path / "types.st", tmp_path / name], 0.001)
     return b
 
 
-def test_generated_tables_are_read_natively_with_real_rounding(tmp_path):
-    b = _table_program(tmp_path)
+def _column(text: str, function: str, axis: str, column: str) -> list[str]:
+    """The literals of one column of one function, straight from the text (the oracle)."""
+    body = text.split(f"FUNCTION {function} ", 1)[1].split("END_FUNCTION", 1)[0]
+    return re.findall(rf"\b{axis}\.{column}\[\s*\d+\] := *([^;]+);", body)
+
+
+def test_generated_tables_are_read_natively_with_real_rounding(tmp_path, tables_text):
+    # not under generated/: recognised by the generator's header line
+    b = _table_program(tmp_path, tables_text)
     assert list(b.cache_hits) == [str(tmp_path / "types.st")]  # the table skipped blark
     b.scan()
-    assert b.read("Ok") is True and b.read("Tab.Sections") == 2
-    assert b.read("Tab.Hz") == [float(np.float32(517.84)), float(np.float32(0.1)), 0.0, 0.0]
-    assert b.read("Tab.Fwd") == [True, False, False, False]
+    assert b.read("Ok") is True
+    for var, function, axis in (("Arc2X", "PA_LoadArc2", "X"), ("LiftY", "PA_LoadLift", "Y"),
+                                ("DescY", "PA_LoadDescent", "Y")):
+        assert b.read(f"{var}.Sections") == 3
+        for column in ("StartHz", "EndHz"):
+            want = [float(np.float32(float(v))) for v in _column(tables_text, function, axis, column)]
+            assert b.read(f"{var}.{column}") == want + [0.0]
+        for column in ("Pulses", "DurationUs"):
+            want = [int(v) for v in _column(tables_text, function, axis, column)]
+            assert b.read(f"{var}.{column}") == want + [0]
+        want = [v.strip() == "TRUE" for v in _column(tables_text, function, axis, "Forward")]
+        assert b.read(f"{var}.Forward") == want + [False]
+    assert b.read("Arc2X.Pulses")[:3] != [0, 0, 0] and b.read("DescY.Forward")[0] is False
+    home = re.search(r"P\.HomeHz *:= *([\d.]+);", tables_text)[1]
+    assert (b.read("Par.Rows"), b.read("Par.ScanUs"), b.read("Par.HomeHz")) == (
+        16, 1000, float(np.float32(float(home))))
 
 
-@pytest.mark.parametrize("extra,message", [
-    ("X.Hz[ 9] := 1.0;\n", r"tables\.st:9: index 9 outside \[1\.\.4\]"),
-    ("X.Hz[ 3] := X.Hz[ 1];\n", r"tables\.st:9: unsupported statement"),
-    ("X.Sections := 1.5;\n", r"tables\.st:9: 1\.5 is not an integer"),
+def test_hand_edited_table_is_refused_by_the_engine_as_by_st_reader(tmp_path, tables_text):
+    """A value the summary comment contradicts: the engine refuses the file with
+    the one-line error codegen/st_reader.py (and so `pickarm diff`) gives."""
+    from codegen.errors import TableError
+    from codegen.st_reader import read_tables
+    before, arc1 = tables_text.split("FUNCTION PA_LoadArc1", 1)
+    row = re.search(r"X\.Pulses\[1\] := *(\d+);", arc1)
+    edited = before + "FUNCTION PA_LoadArc1" + arc1.replace(
+        row[0], f"X.Pulses[1] := {int(row[1]) + 1};", 1)
+    path = tmp_path / "generated" / "pa_tables.st"
+    path.parent.mkdir()
+    path.write_text(edited, encoding="utf-8")
+    with pytest.raises(TableError) as reader:
+        read_tables(edited, str(path))
+    b = EngineBackend()
+    with pytest.raises(TableError) as engine:
+        b.load([path], 0.001)
+    assert str(engine.value) == str(reader.value)
+    assert str(engine.value).startswith(f"not a pickarm table: {path} (line ")
+    assert "summary says" in str(engine.value) and "\n" not in str(engine.value)
+
+
+@pytest.mark.parametrize("types,message", [
+    (table_types(bound=2), r"tables\.st: PA_LoadLift: X\.StartHz\[3\]: index 3 outside \[1\.\.2\]"),
+    (table_types(udint="SINT"), r"tables\.st: PA_LoadLift: X\.DurationUs\[1\]: \d+ out of range for SINT"),
+    (table_types().replace("Forward : PA_BOOLS", "Forward : PA_REALS"),
+     r"tables\.st: PA_LoadLift: X\.Forward\[1\]: True is not a REAL"),
+    (table_types().replace("HomeHz : REAL", "HomeHz : INT"),
+     r"tables\.st: PA_LoadParams: P\.HomeHz: [\d.]+ is not an integer"),
+    (table_types().replace("    Sections : INT;\n", ""),
+     r"tables\.st: PA_LoadLift: X\.Sections: PA_AXIS_TABLE has no member Sections"),
 ])
-def test_bad_generated_table_is_refused_with_its_line(tmp_path, extra, message):
+def test_table_that_does_not_fit_the_declared_types_is_refused(tmp_path, tables_text, types,
+                                                                message):
     with pytest.raises(PickarmError, match=message):
-        _table_program(tmp_path, extra)
+        _table_program(tmp_path, tables_text, types)
+
+
+def test_a_table_function_declared_twice_is_refused(tmp_path, tables_text):
+    (tmp_path / "types.st").write_text(table_types(), encoding="utf-8")
+    for name in ("tables.st", "again.st"):
+        (tmp_path / name).write_text(tables_text, encoding="utf-8")
+    with pytest.raises(PickarmError, match=r"again\.st: PA_LoadLift is declared twice"):
+        EngineBackend().load([tmp_path / n for n in ("types.st", "tables.st", "again.st")], 0.001)

@@ -13,20 +13,21 @@ from operator import attrgetter
 from pathlib import Path
 
 from codegen.errors import PickarmError
+from codegen.st_reader import read_tables
 
 from ..backend import PlcBackend, Value
 from .compile import SourceUnit
 from .parse import parse_text_cached
 from .program import CompiledProgram, IoPoint, build_program
 from .runtime import ScanFault
-from .tables import is_generated_table_file, read_tables
+from .tables import is_generated_table_file
 from .values import ELEMENTARY, f32, time_from_ns, wrap
 
 
 def load_sources(sources: list[Path]) -> tuple[list[SourceUnit], list, dict[str, bool]]:
-    """Parse every source: blark (cached) for hand-written ST, the table reader
-    for generated tables.  Returns the units, the tables and, per file, whether
-    the parse came from the cache."""
+    """Parse every source: blark (cached) for hand-written ST,
+    :mod:`codegen.st_reader` for generated tables.  Returns the units, the
+    tables and, per file, whether the parse came from the cache."""
     units, tables, cached = [], [], {}
     for path in sources:
         path = Path(path)

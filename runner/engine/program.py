@@ -13,12 +13,13 @@ from dataclasses import dataclass
 from typing import Callable
 
 from codegen.errors import PickarmError
+from codegen.st import GeneratedTables
 
 from . import runtime, stdlib
 from .compile import Declarations, Emitter, PouCompiler, SourceUnit, default_code, is_scalar
-from .tables import TableFunction
+from .tables import native_function, table_functions
 from .types import ArrayType, PouType, StructType, VarDecl
-from .values import Elementary, f32
+from .values import Elementary
 
 _MODULE_NAME = "<pickarm-engine>"
 
@@ -184,103 +185,23 @@ def _called_names(node) -> set[str]:
 
 
 # ---------------------------------------------------------------------------
-# Generated tables as native functions
 
 
-def _table_value(text: str, t: Elementary, where: str):
-    upper = text.upper()
-    if t.kind == "bool":
-        if upper not in ("TRUE", "FALSE"):
-            raise PickarmError(f"{where}: {text} is not a BOOL")
-        return upper == "TRUE"
-    if upper in ("TRUE", "FALSE"):
-        raise PickarmError(f"{where}: {text} is not a {t.name}")
-    clean = text.replace("_", "")
-    if t.kind == "real":
-        value = float(clean)  # the C double literal, then (float) on store
-        return f32(value) if t.bits == 32 else value
-    if t.kind in ("int", "bits"):
-        if any(c in clean for c in ".eE"):
-            raise PickarmError(f"{where}: {text} is not an integer")
-        value = int(clean)
-        lo, hi = ((-(1 << (t.bits - 1)), (1 << (t.bits - 1)) - 1) if t.signed and t.kind == "int"
-                  else (0, (1 << t.bits) - 1))
-        if not lo <= value <= hi:
-            raise PickarmError(f"{where}: {value} out of range for {t.name}")
-        return value
-    raise PickarmError(f"{where}: unsupported {t.name} in a generated table file")
-
-
-def table_function(decls: Declarations, fn: TableFunction, path: str) -> tuple[PouType, Callable]:
-    """The interface of a generated table function and a native body with its effect."""
-    where = f"{path}:{fn.line}"
-    pou = PouType("FUNCTION", fn.name, file=path, native=True)
-    pou.return_type = decls.named_type(fn.return_type, where)
-    for name, tname in fn.in_out:
-        pou.vars[name.upper()] = VarDecl(name, name.upper(), "in_out",
-                                         decls.named_type(tname, where), line=fn.line)
-    order = [name.upper() for name, _ in fn.in_out]
-    ops: list[tuple[int, tuple[str, ...], int | None, object]] = []
-    ret = None
-    for a in fn.assignments:
-        awhere = f"{path}:{a.line}"
-        root = a.root.upper()
-        if root == pou.key and not a.members and a.index is None:
-            if not isinstance(pou.return_type, Elementary):
-                raise PickarmError(f"{awhere}: unsupported return type")
-            ret = _table_value(a.literal, pou.return_type, awhere)
-            continue
-        if root not in pou.vars:
-            raise PickarmError(f"{awhere}: unknown variable {a.root}")
-        t = pou.vars[root].type
-        keys = []
-        for member in a.members:
-            if not isinstance(t, StructType) or member.upper() not in t.fields:
-                raise PickarmError(f"{awhere}: {t} has no member {member}")
-            keys.append(member.upper())
-            t = t.fields[member.upper()].type
-        index0 = None
-        if a.index is not None:
-            if not isinstance(t, ArrayType):
-                raise PickarmError(f"{awhere}: {t} is not an array")
-            if not t.lo <= a.index <= t.hi:
-                raise PickarmError(f"{awhere}: index {a.index} outside [{t.lo}..{t.hi}]")
-            index0 = a.index - t.lo
-            t = t.elem
-        if not isinstance(t, Elementary) or not keys and index0 is None:
-            raise PickarmError(f"{awhere}: unsupported assignment target")
-        ops.append((order.index(root), tuple(keys), index0, _table_value(a.literal, t, awhere)))
-    if ret is None:
-        ret = {"bool": False, "real": 0.0}.get(getattr(pou.return_type, "kind", ""), 0)
-
-    def body(*args):
-        for arg, keys, index0, value in ops:
-            obj = args[arg]
-            for k in keys[:-1]:
-                obj = getattr(obj, k)
-            if index0 is None:
-                setattr(obj, keys[-1], value)
-            else:
-                getattr(obj, keys[-1])[index0] = value
-        return ret
-
-    return pou, body
-
-
-# ---------------------------------------------------------------------------
-
-
-def build_program(units: list[SourceUnit], tables: list[tuple[str, list[TableFunction]]],
+def build_program(units: list[SourceUnit], tables: list[tuple[str, GeneratedTables]],
                   program_name: str | None = None) -> CompiledProgram:
-    """Compile every unit and return the instance of the PROGRAM, ready to scan."""
+    """Compile every unit and return the instance of the PROGRAM, ready to scan.
+
+    ``tables`` are the generated files as :mod:`codegen.st_reader` read them,
+    by path; their functions become native functions (:mod:`.tables`).
+    """
     decls = Declarations(units)
     namespace: dict[str, object] = dict(runtime.NAMESPACE)
-    for path, functions in tables:
-        for fn in functions:
+    for path, generated in tables:
+        for fn in table_functions(generated):
             key = fn.name.upper()
             if key in decls.pou_nodes or key in decls.pous:
-                raise PickarmError(f"{path}:{fn.line}: {fn.name} is declared twice")
-            pou, body = table_function(decls, fn, path)
+                raise PickarmError(f"{path}: {fn.name} is declared twice")
+            pou, body = native_function(decls, fn, path)
             decls.pous[key] = pou
             namespace[f"F_{key}"] = body
     programs = [k for k, (node, _) in decls.pou_nodes.items() if type(node).__name__ == "Program"]

@@ -1,123 +1,163 @@
-"""A reader of the one fixed format of the generated tables (``pickarm st``).
+"""The generated tables (``pickarm st``) as native functions of the engine.
 
-``plc/generated/pa_tables.st`` holds FUNCTIONs whose bodies only assign
-literals to members of their VAR_IN_OUT records (docs/architecture.md,
-"Generated ST").  At 100+ sections that is thousands of statements, far too
-many for blark in reasonable time, so this reader takes exactly that format
-and nothing else; any other line is refused with its file and line.
+``plc/generated/pa_tables.st`` is read by :mod:`codegen.st_reader`, the one
+reader of that format, so the engine refuses exactly what ``pickarm diff``
+refuses (a summary comment the sections contradict, a section out of order,
+...).  blark would need ~12 s for the 10-section file (docs/architecture.md,
+"Generated ST"), so instead each ``PA_Load*`` FUNCTION is implemented natively:
+it stores what its ST statements would store, into the members of the types
+``plc/pa_types.st`` declares, with REALs rounded to float32 as the PLC's
+conversion rounds them.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from codegen.errors import PickarmError
+from codegen.st import GeneratedTables, load_function_name
+from codegen.st_reader import has_generated_header
+from codegen.table import MOVE_NAMES, AxisTable
 
-_IDENT = r"[A-Za-z][A-Za-z0-9_]*"
-_HEAD = re.compile(rf"^FUNCTION\s+({_IDENT})\s*:\s*({_IDENT})\s*$", re.I)
-_DECL = re.compile(rf"^({_IDENT})\s*:\s*({_IDENT})\s*;$")
-_ASSIGN = re.compile(rf"^({_IDENT})((?:\.{_IDENT})*)\s*(?:\[\s*(-?\d+)\s*\])?\s*:=\s*(.+?)$")
-_LITERAL = re.compile(r"^(TRUE|FALSE|[+-]?\d+(?:_\d+)*(?:\.\d+(?:_\d+)*)?(?:[eE][+-]?\d+)?)$", re.I)
+from .compile import Declarations
+from .types import ArrayType, PouType, StructType, VarDecl
+from .values import Elementary, f32
+
+#: The interfaces codegen/st.py writes: ``VAR_IN_OUT X, Y : PA_AXIS_TABLE`` per
+#: move, ``VAR_IN_OUT P : PA_PARAMS`` for the parameters (st_reader checks them).
+AXIS_TYPE = "PA_AXIS_TABLE"
+PARAMS_TYPE = "PA_PARAMS"
+PARAMS_FUNCTION = "PA_LoadParams"
+
+Scalar = bool | int | float
 
 
 @dataclass(frozen=True)
-class TableAssignment:
-    """``Root.Member[index] := literal`` at ``line``."""
+class Store:
+    """One statement of a generated function: ``Root.Member[index] := value``."""
 
-    line: int
     root: str
-    members: tuple[str, ...]
+    member: str
     index: int | None
-    literal: str
+    value: Scalar
+
+    def __str__(self) -> str:
+        index = "" if self.index is None else f"[{self.index}]"
+        return f"{self.root}.{self.member}{index}"
 
 
-@dataclass
+@dataclass(frozen=True)
 class TableFunction:
+    """A generated FUNCTION: its name, its VAR_IN_OUT and the stores of its body."""
+
     name: str
-    return_type: str
-    line: int
-    in_out: list[tuple[str, str]] = field(default_factory=list)  # (name, type name)
-    assignments: list[TableAssignment] = field(default_factory=list)
-
-
-def _strip_comments(text: str, path: str) -> str:
-    """Blank out ``(* *)`` comments, keeping line numbers."""
-    out, i = [], 0
-    while True:
-        start = text.find("(*", i)
-        if start < 0:
-            out.append(text[i:])
-            return "".join(out)
-        end = text.find("*)", start + 2)
-        if end < 0:
-            line = text.count("\n", 0, start) + 1
-            raise PickarmError(f"{path}:{line}: unterminated comment")
-        out.append(text[i:start])
-        out.append(re.sub(r"[^\n]", " ", text[start:end + 2]))
-        i = end + 2
-
-
-def read_tables(text: str, path: str) -> list[TableFunction]:
-    """The functions of a generated table file; PickarmError names a bad line."""
-    functions: list[TableFunction] = []
-    current: TableFunction | None = None
-    state = "outside"
-    for lineno, raw in enumerate(_strip_comments(text, path).splitlines(), start=1):
-        line = raw.strip()
-        if not line:
-            continue
-
-        def bad(what: str) -> PickarmError:
-            return PickarmError(f"{path}:{lineno}: unsupported {what} in a generated table file")
-
-        if state == "outside":
-            m = _HEAD.match(line)
-            if not m:
-                raise bad(f"line {line[:40]!r} (expected FUNCTION)")
-            current = TableFunction(m.group(1), m.group(2), lineno)
-            state = "header"
-        elif state == "header":
-            if line.upper() != "VAR_IN_OUT":
-                raise bad(f"line {line[:40]!r} (expected VAR_IN_OUT)")
-            state = "decls"
-        elif state == "decls":
-            if line.upper() == "END_VAR":
-                state = "body"
-                continue
-            m = _DECL.match(line)
-            if not m:
-                raise bad(f"declaration {line[:40]!r}")
-            current.in_out.append((m.group(1), m.group(2)))
-        else:
-            if line.upper() in ("END_FUNCTION", "END_FUNCTION;"):
-                functions.append(current)
-                current, state = None, "outside"
-                continue
-            for stmt in line.split(";"):
-                stmt = stmt.strip()
-                if not stmt:
-                    continue
-                m = _ASSIGN.match(stmt)
-                if not m or not _LITERAL.match(m.group(4).strip()):
-                    raise bad(f"statement {stmt[:40]!r}")
-                members = tuple(p for p in m.group(2).split(".") if p)
-                index = int(m.group(3)) if m.group(3) is not None else None
-                current.assignments.append(TableAssignment(
-                    lineno, m.group(1), members, index, m.group(4).strip()))
-            if not line.endswith(";"):
-                raise bad("statement without ';'")
-    if state != "outside":
-        raise PickarmError(f"{path}: FUNCTION {current.name} has no END_FUNCTION")
-    return functions
-
-
-#: The first line `pickarm st` writes (codegen/st.py).
-_GENERATED_HEADER = re.compile(r"\(\* pickarm \S+ \| config sha256 [0-9a-f]{64} \|")
+    in_out: tuple[tuple[str, str], ...]   # (name, type name)
+    stores: tuple[Store, ...]
 
 
 def is_generated_table_file(path: Path, text: str) -> bool:
     """A file under a ``generated`` directory, or one that starts with the
-    generator's header, is read by this reader, not by blark."""
-    return Path(path).parent.name == "generated" or bool(_GENERATED_HEADER.match(text))
+    generator's header, is read by :mod:`codegen.st_reader`, not by blark."""
+    return Path(path).parent.name == "generated" or has_generated_header(text)
+
+
+def _section_stores(root: str, table: AxisTable, duration_us: tuple[int, ...]) -> list[Store]:
+    """The five columns of every section of one axis, as codegen/st.py writes them."""
+    stores = []
+    for k, (seg, us) in enumerate(zip(table.segments, duration_us), 1):
+        stores += [Store(root, "StartHz", k, seg.start_hz), Store(root, "EndHz", k, seg.end_hz),
+                   Store(root, "Pulses", k, seg.pulses), Store(root, "Forward", k, seg.forward),
+                   Store(root, "DurationUs", k, us)]
+    return stores
+
+
+def table_functions(generated: GeneratedTables) -> list[TableFunction]:
+    """The FUNCTIONs of a generated file, in file order (one per move, then
+    PA_LoadParams), each with its stores in statement order."""
+    functions = []
+    for name in MOVE_NAMES:
+        move = getattr(generated.tables, name)
+        us = generated.duration_us[name]
+        stores = [Store("X", "Sections", None, move.sections),
+                  Store("Y", "Sections", None, move.sections)]
+        stores += _section_stores("X", move.x, us) + _section_stores("Y", move.y, us)
+        functions.append(TableFunction(load_function_name(name),
+                                       (("X", AXIS_TYPE), ("Y", AXIS_TYPE)), tuple(stores)))
+    p = generated.params
+    functions.append(TableFunction(PARAMS_FUNCTION, (("P", PARAMS_TYPE),), (
+        Store("P", "Rows", None, p.rows), Store("P", "GripUs", None, p.grip_us),
+        Store("P", "ReleaseUs", None, p.release_us), Store("P", "ScanUs", None, p.scan_us),
+        Store("P", "HomeHz", None, p.home_hz))))
+    return functions
+
+
+def _fit(value: Scalar, t: Elementary, where: str) -> Scalar:
+    """``value`` as a store into ``t`` leaves it; refused when ``t`` cannot hold it."""
+    if t.kind == "bool":
+        if not isinstance(value, bool):
+            raise PickarmError(f"{where}: {value} is not a BOOL")
+        return value
+    if isinstance(value, bool):
+        raise PickarmError(f"{where}: {value} is not a {t.name}")
+    if t.kind == "real":
+        return f32(float(value)) if t.bits == 32 else float(value)
+    if t.kind in ("int", "bits"):
+        if not isinstance(value, int):
+            raise PickarmError(f"{where}: {value} is not an integer")
+        lo, hi = ((-(1 << (t.bits - 1)), (1 << (t.bits - 1)) - 1) if t.signed and t.kind == "int"
+                  else (0, (1 << t.bits) - 1))
+        if not lo <= value <= hi:
+            raise PickarmError(f"{where}: {value} out of range for {t.name}")
+        return value
+    raise PickarmError(f"{where}: unsupported {t.name} in a generated table file")
+
+
+def _target(pou: PouType, store: Store, where: str) -> tuple[str, int | None, Elementary]:
+    """The member key, 0-based index and elementary type ``store`` writes."""
+    t = pou.vars[store.root.upper()].type
+    key = store.member.upper()
+    if not isinstance(t, StructType) or key not in t.fields:
+        raise PickarmError(f"{where}: {t} has no member {store.member}")
+    t = t.fields[key].type
+    index0 = None
+    if store.index is not None:
+        if not isinstance(t, ArrayType):
+            raise PickarmError(f"{where}: {t} is not an array")
+        if not t.lo <= store.index <= t.hi:
+            raise PickarmError(f"{where}: index {store.index} outside [{t.lo}..{t.hi}]")
+        index0 = store.index - t.lo
+        t = t.elem
+    if not isinstance(t, Elementary):
+        raise PickarmError(f"{where}: unsupported assignment target")
+    return key, index0, t
+
+
+def native_function(decls: Declarations, fn: TableFunction, path: str) -> tuple[PouType, Callable]:
+    """The interface of a generated function and a native body with its effect.
+
+    Every store is checked against the declared types here, at load, so a
+    table that does not fit ``plc/pa_types.st`` is refused before the first scan.
+    """
+    where = f"{path}: {fn.name}"
+    pou = PouType("FUNCTION", fn.name, file=path, native=True)
+    pou.return_type = decls.named_type("BOOL", where)
+    for name, tname in fn.in_out:
+        pou.vars[name.upper()] = VarDecl(name, name.upper(), "in_out", decls.named_type(tname, where))
+    order = [name.upper() for name, _ in fn.in_out]
+    ops: list[tuple[int, str, int | None, Scalar]] = []
+    for store in fn.stores:
+        swhere = f"{where}: {store}"
+        key, index0, t = _target(pou, store, swhere)
+        ops.append((order.index(store.root.upper()), key, index0, _fit(store.value, t, swhere)))
+
+    def body(*args):
+        for arg, key, index0, value in ops:
+            if index0 is None:
+                setattr(args[arg], key, value)
+            else:
+                getattr(args[arg], key)[index0] = value
+        return True
+
+    return pou, body
