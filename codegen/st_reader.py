@@ -17,8 +17,8 @@ import re
 from pathlib import Path
 
 from .errors import TableError
-from .st import (COLUMNS, GeneratedTables, SequenceParams, TableHeader, real_value,
-                 load_function_name)
+from .st import (COLUMNS, INT_MAX, UDINT_MAX, GeneratedTables, SequenceParams, TableHeader,
+                 load_function_name, real_value)
 from .table import MOVE_NAMES, AxisTable, CycleTables, MoveTable, Segment
 
 _REAL = r"(\d+\.\d+)"
@@ -109,6 +109,9 @@ def _read_axis(cur: _Lines, axis: str, sections: int) -> tuple[list[Segment], li
         if m["axis"] != axis or int(m["k"]) != k:
             raise cur.fail(f"expected {axis} section {k}, got {m['axis']} section {m['k']}", n)
         start, end, pulses, forward, us = m.groups()[2:]
+        for column, value in (("Pulses", pulses), ("DurationUs", us)):
+            if int(value) > UDINT_MAX:
+                raise cur.fail(f"{axis}.{column}[{k}] = {value} does not fit UDINT", n)
         segments.append(Segment(float(start), float(end), int(pulses), forward == "TRUE"))
         durations.append(int(us))
     return segments, durations
@@ -153,7 +156,10 @@ def _read_params(cur: _Lines) -> SequenceParams:
         cur.expect(line)
     values: list = []
     for field in _PARAMS:
-        _, m = cur.match(re.compile(rf"P\s*\.\s*{field}\s*:=\s*(\d+)\s*;\Z"), f"P.{field} := ...;")
+        n, m = cur.match(re.compile(rf"P\s*\.\s*{field}\s*:=\s*(\d+)\s*;\Z"), f"P.{field} := ...;")
+        limit, type_name = (INT_MAX, "INT") if field == "Rows" else (UDINT_MAX, "UDINT")
+        if int(m[1]) > limit:
+            raise cur.fail(f"P.{field} = {m[1]} does not fit {type_name}", n)
         values.append(int(m[1]))
     _, m = cur.match(re.compile(r"P\s*\.\s*HomeHz\s*:=\s*(\d+\.\d+)\s*;\Z"), "P.HomeHz := ...;")
     values.append(real_value(float(m[1])))

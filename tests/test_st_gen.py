@@ -349,3 +349,22 @@ def test_portable_identifiers_pass(name):
 def test_identifiers_matiec_or_vendors_refuse_are_refused(name):
     with pytest.raises(TableError, match="not a portable ST identifier"):
         check_identifier(name)
+
+
+@pytest.mark.parametrize("target,value,message", [
+    ("X.Pulses[ 1] :=", "5000000000", "X.Pulses[1] = 5000000000 does not fit UDINT"),
+    ("X.DurationUs[ 1] :=", "5000000000", "X.DurationUs[1] = 5000000000 does not fit UDINT"),
+    ("P.Rows      :=", "40000", "P.Rows = 40000 does not fit INT"),
+])
+def test_reader_refuses_values_the_st_types_cannot_hold(target, value, message):
+    """A hand-edited table whose integers overflow their ST type is refused by
+    the one reader (used by `pickarm diff` and the embedded engine)."""
+    import re
+    from codegen.config import load_config
+    from codegen.st import generate
+    from codegen.st_reader import read_tables
+    text = next(iter(generate(load_config(None)).values()))
+    edited, n = re.subn(re.escape(target) + r"\s*\d+", f"{target} {value}", text, count=1)
+    assert n == 1
+    with pytest.raises(TableError, match=re.escape(message)):
+        read_tables(edited, "edited.st")
