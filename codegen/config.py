@@ -239,6 +239,12 @@ def config_from_dict(d: dict[str, Any], *, defaults: bool = True) -> Config:
     return config
 
 
+def add_config_argument(parser) -> None:
+    """The ``--config F`` option every sub-command that plans takes."""
+    parser.add_argument("--config", metavar="F",
+                        help="TOML configuration (default: the shipped one, codegen/default.toml)")
+
+
 def load_config(path: str | Path | None = None) -> Config:
     """Read a TOML file (None: the shipped ``codegen/default.toml``)."""
     if path is None:

@@ -10,7 +10,7 @@ import argparse
 import json
 import sys
 
-from .config import METHODS, load_config
+from .config import METHODS, add_config_argument, load_config
 from .plan import Plan, PlannedSection, Trajectory, plan, plan_to_json, plan_warnings
 
 
@@ -88,7 +88,7 @@ def _register_plan(subparsers) -> None:
     sub = subparsers.add_parser(
         "plan", help="plan both trajectories and print their pulse tables (Table 7)",
         description="Plan both trajectories and print Table 7 (or JSON). Writes no files.")
-    sub.add_argument("--config", metavar="F", help="TOML configuration (default: the shipped one)")
+    add_config_argument(sub)
     sub.add_argument("--method", choices=METHODS, help="pulse-table method (default: planning.method)")
     sub.add_argument("--sections", type=int, metavar="N", help="equal time sections per move")
     sub.add_argument("--json", action="store_true", help="print the plan as JSON")
@@ -108,7 +108,7 @@ def _register_reproduce(subparsers) -> None:
         "reproduce", help="write the paper-reproduction report (docs/paper-reproduction.md)",
         description="Compare every number the paper prints with pickarm's and write the "
                     "Markdown report (atomically; byte-identical on repeated runs).")
-    sub.add_argument("--config", metavar="F", help="TOML configuration (default: the shipped one)")
+    add_config_argument(sub)
     sub.add_argument("--out", metavar="FILE", default="docs/paper-reproduction.md",
                      help="report file (default: docs/paper-reproduction.md)")
     sub.set_defaults(func=_run_reproduce)
@@ -133,7 +133,7 @@ def _register_figures(subparsers) -> None:
         description="Draw Figures 5-13 of the paper (circle, fit, X and Y time laws, speed "
                     "staircase) for the configuration, as PNG files in DIR; with --trace, "
                     "also Figures 15-16, the planned against the simulated path.")
-    sub.add_argument("--config", metavar="F", help="TOML configuration (default: the shipped one)")
+    add_config_argument(sub)
     sub.add_argument("--out", metavar="DIR", required=True, help="directory for the PNG files")
     sub.add_argument("--trace", metavar="FILE",
                      help="a `pickarm simulate --trace` CSV: adds fig15_planned_vs_simulated.png")

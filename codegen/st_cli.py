@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .atomic import write_all_atomic, write_atomic
+from .config import add_config_argument
 
 #: Where ``pickarm st`` writes when no --out is given (relative to the working directory).
 DEFAULT_ST_DIR = Path("plc/generated")
@@ -58,8 +59,7 @@ def cmd_xml(args: argparse.Namespace) -> int:
 
 
 def _plan_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", type=Path, metavar="FILE",
-                   help="configuration TOML (default: the shipped paper values)")
+    add_config_argument(p)
     p.add_argument("--method", choices=("exact", "paper"),
                    help="override planning.method")
     p.add_argument("--sections", type=int, metavar="N", help="override planning.sections")

@@ -21,6 +21,7 @@ import sys
 import time
 from pathlib import Path
 
+from codegen.config import add_config_argument
 from codegen.errors import PickarmError
 
 #: When this module was imported: the fallback start of the process.
@@ -46,7 +47,7 @@ MM = 1000.0
 
 
 def _add_common(sub: argparse.ArgumentParser) -> None:
-    sub.add_argument("--config", metavar="F", help="TOML configuration (default: the shipped one)")
+    add_config_argument(sub)
     sub.add_argument("--backend", choices=BACKEND_NAMES, default="auto",
                      help="soft-PLC backend (default: auto = matiec when iec2c is found)")
 
