@@ -3,10 +3,12 @@
 Measured three ways, in one invocation:
 
 * as a whole process: ``pickarm simulate --rows 16 --backend B --loop L --json``
-  (interpreter start, planning, ST generation, program load with warm build
-  caches, the scan loop, the metrics), median wall time of a few runs, and the
-  real-time factor simulated time / wall time; for matiec with the closed loop
-  in C (``--loop c``, the default) and with the Python reference loop;
+  (interpreter start, the plan from its cache, the tables written, program
+  load with warm build caches, the scan loop, the metrics), median wall time
+  of a few runs, and the real-time factor simulated time / wall time; for
+  matiec with the closed loop in C (``--loop c``, the default) and with the
+  Python reference loop; and for the C loop once more with the plan cache
+  emptied before every run (planning and ST generation included);
 * the same process split into its stages (``sim_bench.py --stages`` runs one
   process that times each stage of what ``pickarm simulate`` does);
 * in-process, per scan: for the C loop the program's scans and the plant's
@@ -55,12 +57,15 @@ def process_env() -> dict[str, str]:
     return env
 
 
-def timed_runs(cmd: list[str], runs: int) -> tuple[list[float], str]:
-    """Wall times of ``runs`` runs of ``cmd`` after one warm-up, and the last stdout."""
+def timed_runs(cmd: list[str], runs: int, before=None) -> tuple[list[float], str]:
+    """Wall times of ``runs`` runs of ``cmd`` after one warm-up, and the last
+    stdout; ``before`` (untimed) runs before each timed run."""
     env = process_env()
     subprocess.run(cmd, check=False, capture_output=True, timeout=1800, env=env)   # warm caches
     times, out = [], ""
     for _ in range(runs):
+        if before is not None:
+            before()
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=1800, env=env)
         times.append(time.perf_counter() - t0)
@@ -70,12 +75,20 @@ def timed_runs(cmd: list[str], runs: int) -> tuple[list[float], str]:
     return times, out
 
 
-def whole_process(backend: str, loop: str, build: Path) -> tuple[list[float], dict]:
-    """Wall times of RUNS whole-process runs (after one warm-up) and the last JSON."""
+def whole_process(backend: str, loop: str, build: Path, cold_plan: bool = False
+                  ) -> tuple[list[float], dict]:
+    """Wall times of RUNS whole-process runs (after one warm-up) and the last
+    JSON; with ``cold_plan`` the plan cache's entry is removed before each run."""
     cmd = pickarm_command() + ["simulate", "--rows", str(ROWS), "--backend", backend, "--loop", loop,
                                "--json", "--build", str(build)]
-    times, out = timed_runs(cmd, RUNS)
+    times, out = timed_runs(cmd, RUNS, before=_forget_plan if cold_plan else None)
     return times, json.loads(out)
+
+
+def _forget_plan() -> None:
+    from codegen.config import load_config
+    from runner.plan_cache import cache_dir, cache_key
+    (cache_dir() / f"{cache_key(load_config(None))}.json").unlink(missing_ok=True)
 
 
 # ---------------------------------------------------------------- stages of one process
@@ -93,22 +106,24 @@ def stages(build: Path) -> dict[str, float]:
     build_parser()
     # what the simulate path imports lazily, so that later stages time work only
     import importlib
-    for module in ("codegen.st", "runner.fastloop", "runner.matiec_backend", "runner.simulate"):
+    for module in ("runner.plan_cache", "runner.fastloop", "runner.matiec_backend",
+                   "runner.simulate", "runner.cmetrics"):
         importlib.import_module(module)
     mark("imports")
     from codegen.config import load_config
-    from codegen.plan import plan as make_plan
     config = load_config(None)
-    planned = make_plan(config)
-    mark("planning")
+    mark("configuration")
+    from runner.plan_cache import planned_run
+    planned = planned_run(config)
+    mark("plan (from its cache)")
     from runner.backend import select_backend
-    from runner.simulate import (PLC_DIR, cycle_time_estimate_s, measure,
-                                 prepare_program, reference_from_plan, scan_loop, Operator)
+    from runner.simulate import (PLC_DIR, Operator, cycle_time_estimate_s, measure, path_kernel_for,
+                                 prepare_program, reference, scan_loop)
     from runner.gantry import Gantry, GantryParams
     from runner.iomap import check_required, read_iomap
     check_required(read_iomap(PLC_DIR / "softplc" / "softplc.st"))
     sources = prepare_program(planned, PLC_DIR, build)
-    mark("ST generation")
+    mark("tables and I/O map check")
     backend = select_backend("matiec")
     dt = float(config.plc.scan_time_s)
     backend.load(sources, dt)
@@ -117,10 +132,11 @@ def stages(build: Path) -> dict[str, float]:
     record = scan_loop("auto", backend, plant, Operator(ROWS), dt,
                        1.5 * cycle_time_estimate_s(planned, ROWS) + 2.0)
     mark("scan loop")
-    result = measure(backend.name, ROWS, dt, record, plant, reference_from_plan(planned))
+    result = measure(backend.name, ROWS, dt, record, plant, reference(planned),
+                     path_kernel=path_kernel_for(backend))
     mark("metrics")
     from runner.simulate_cli import result_json
-    json.dumps(result_json(result))
+    json.dumps(result_json(result), indent=2, allow_nan=False)
     mark("JSON output")
     assert record.loop == "c" and record.stop_reason == "done", (record.loop, record.stop_reason)
     return {name: t - marks[i][1] for i, (name, t) in enumerate(marks[1:])}
@@ -182,11 +198,11 @@ def per_scan_python_loop(backend: str, build: Path) -> dict[str, float]:
     tray on the Python loop."""
     import runner.simulate as sim
     from codegen.config import load_config
-    from codegen.plan import plan as make_plan
     from runner.backend import select_backend
+    from runner.plan_cache import planned_run
 
     config = load_config(None)
-    planned = make_plan(config)
+    planned = planned_run(config)
     inner = select_backend(backend)
     timed_backend = _Timed(inner, ("write_inputs", "scan", "read_outputs"))
     timed_backend.name = inner.name
@@ -203,7 +219,7 @@ def per_scan_python_loop(backend: str, build: Path) -> dict[str, float]:
     sim.Gantry = timed_gantry
     try:
         result = sim.simulate(config, sim.SimOptions(rows=ROWS, build_dir=build, loop="python"),
-                              backend=timed_backend, plan=planned)
+                              backend=timed_backend, planned=planned)
     finally:
         sim.Gantry = original
     scans = result.record.scans
@@ -218,14 +234,14 @@ def per_scan_c_loop(build: Path, runs: int = RUNS) -> dict[str, float]:
     and the rest of the loop (Python between chunks), for the closed C loop;
     medians of ``runs`` in-process trays, and the unprofiled loop time."""
     from codegen.config import load_config
-    from codegen.plan import plan as make_plan
     from runner.backend import select_backend
     from runner.fastloop import run_fast_loop
     from runner.gantry import Gantry, GantryParams
+    from runner.plan_cache import planned_run
     from runner.simulate import PLC_DIR, Operator, cycle_time_estimate_s, prepare_program
 
     config = load_config(None)
-    planned = make_plan(config)
+    planned = planned_run(config)
     dt = float(config.plc.scan_time_s)
     sources = prepare_program(planned, PLC_DIR, build)
     cap = 1.5 * cycle_time_estimate_s(planned, ROWS) + 2.0
@@ -296,6 +312,12 @@ def run() -> str:
                             "start-up included.")
     if not measured:
         lines.append("| (no backend available) | | | | | | | | | | |")
+    if "matiec" in backends:
+        cold, result = whole_process("matiec", "c", build, cold_plan=True)
+        wall = statistics.median(cold)
+        verdicts.append(f"- matiec (c loop) with the plan cache emptied before every run (each "
+                        f"process plans, with numpy, and generates the ST): median {wall:.3f} s, "
+                        f"{result['simulated_s'] / wall:.0f}x real time.")
     lines += ["", *verdicts]
     if "matiec" in backends:
         python_start, split = stage_breakdown(build)
@@ -304,7 +326,7 @@ def run() -> str:
         lines += [
             "",
             "Where a whole `pickarm simulate --rows 16 --backend matiec --json` process spends its "
-            f"time (medians of {RUNS} processes, stages timed inside one process):",
+            f"time, plan cache warm (medians of {RUNS} processes, stages timed inside one process):",
             "",
             "| stage | ms |",
             "|---|---:|",
@@ -312,12 +334,13 @@ def run() -> str:
             *(f"| {name} | {seconds * 1e3:.1f} |" for name, seconds in split.items()),
             f"| total | {total * 1e3:.1f} |",
             "",
-            f"Of the imports, numpy alone takes {numpy_ms:.0f} ms in a fresh interpreter; the rest "
-            "is the modules of `codegen/` and `runner/` (their dataclasses and regular "
-            "expressions) and the standard library they use (dataclasses pulls in inspect, the "
-            "configuration tomllib). A 500x run has 229 ms for all of it: the simulate path "
-            "would have to avoid numpy and most of `codegen/` (a plan cached by configuration "
-            "hash, metrics without numpy).",
+            "The imports are the modules of `runner/` and the few of `codegen/` the simulate path "
+            "needs (configuration, table records), mostly their dataclasses (about 1 ms each "
+            "here), and the standard library (argparse, dataclasses with inspect, tomllib, "
+            f"ctypes). numpy, which takes {numpy_ms:.0f} ms to import in a fresh interpreter, "
+            "and the planner are not imported on a warm start: the plan comes from "
+            "`runner/plan_cache.py`, and the metrics run in pure Python with the per-vertex "
+            "path deviation in C (`runner/csim/pathdev.c`).",
         ]
     lines += [
         "",

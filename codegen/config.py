@@ -15,7 +15,6 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
@@ -223,7 +222,9 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 
 def _default_dict() -> dict[str, Any]:
-    text = resources.files("codegen").joinpath("default.toml").read_text(encoding="utf-8")
+    # package data beside this module (pyproject.toml); read as a plain file, since
+    # importlib.resources costs ~6 ms of start-up and pickarm is never zipped
+    text = (Path(__file__).parent / "default.toml").read_text(encoding="utf-8")
     return tomllib.loads(text)
 
 

@@ -9,9 +9,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import TYPE_CHECKING
 
 from .config import METHODS, add_config_argument, load_config
-from .plan import Plan, PlannedSection, Trajectory, plan, plan_to_json, plan_warnings
+
+if TYPE_CHECKING:   # the planner (and numpy) load only when a command runs
+    from .plan import Plan, PlannedSection, Trajectory
 
 
 def _fmt_pulses(value: int | float, whole: bool) -> str:
@@ -73,6 +76,7 @@ def format_plan(p: Plan) -> str:
 
 
 def _run_plan(args: argparse.Namespace) -> int:
+    from .plan import plan, plan_to_json, plan_warnings
     result = plan(load_config(args.config), method=args.method, sections=args.sections)
     if args.json:
         text = json.dumps(plan_to_json(result), indent=2, allow_nan=False) + "\n"
@@ -117,6 +121,7 @@ def _register_reproduce(subparsers) -> None:
 def _run_figures(args: argparse.Namespace) -> int:
     # imports matplotlib: keep it out of `pickarm plan`
     from .figures import plot_planned_vs_simulated, read_trace_csv, write_figures
+    from .plan import plan
     planned = plan(load_config(args.config))
     rows = read_trace_csv(args.trace) if args.trace else None  # a bad trace fails before any file is written
     paths = write_figures(planned, args.out)

@@ -21,10 +21,10 @@ the PLC holds (to 0.001 Hz below 8192 Hz, to the float32 step above it, e.g.
 from __future__ import annotations
 
 import math
+import numbers
 import re
+import struct
 from dataclasses import dataclass
-
-import numpy as np
 
 from . import __version__
 from .errors import TableError
@@ -119,9 +119,16 @@ def check_identifier(name: str) -> str:
     return name
 
 
+_FLOAT32 = struct.Struct("<f")
+
+
 def real_value(value: float) -> float:
-    """The value a REAL holds: ``value`` rounded to the nearest 32-bit float."""
-    return float(np.float32(value))
+    """The value a REAL holds: ``value`` rounded to the nearest 32-bit float
+    (an infinity beyond REAL's range, as the C cast gives)."""
+    try:
+        return _FLOAT32.unpack(_FLOAT32.pack(value))[0]
+    except OverflowError:
+        return math.copysign(math.inf, value)
 
 
 def real_literal(value: float) -> str:
@@ -229,7 +236,7 @@ def check_move(move: MoveTable, expected_name: str, max_pulse_hz: float) -> tupl
 
 
 def _check_segment(seg: Segment, where: str, shape: str, max_pulse_hz: float) -> None:
-    if isinstance(seg.pulses, bool) or not isinstance(seg.pulses, (int, np.integer)):
+    if isinstance(seg.pulses, bool) or not isinstance(seg.pulses, numbers.Integral):
         raise TableError(f"{where}: pulses must be a whole number, got {seg.pulses!r}")
     if not 0 <= seg.pulses <= UDINT_MAX:
         raise TableError(f"{where}: {seg.pulses} pulses do not fit UDINT (0..{UDINT_MAX})")

@@ -31,6 +31,7 @@ from .gantry import Fault, Gantry, GantryParams
 from .iomap import check_required, read_iomap
 from .metrics import (MoveMetrics, MoveWindow, Reference, Totals, move_metrics, move_targets,
                       totals)
+from .plan_cache import PlannedRun, planned_run
 from .plant import Plant
 from .trace import TraceWriter
 
@@ -286,38 +287,38 @@ def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, 
 
 # ---------------------------------------------------------------- building
 
-def write_tables(plan, out_dir: Path) -> Path:
-    """The generated tables of ``plan`` as ``out_dir/pa_tables.st`` (atomic)."""
+def write_tables(planned: PlannedRun, out_dir: Path) -> list[Path]:
+    """The generated tables of ``planned`` into ``out_dir`` (atomically); a file
+    that already holds its text is not rewritten, so a warm start touches nothing."""
     from codegen.atomic import write_atomic
-    from codegen.st import TABLES_FILE, plan_tables_text
 
-    text = plan_tables_text(plan)
-    path = Path(out_dir) / TABLES_FILE
-    try:
-        if path.read_text(encoding="utf-8") == text:
-            return path                 # unchanged: no rewrite (a warm start touches nothing)
-    except (OSError, UnicodeDecodeError):
-        pass
-    return write_atomic(path, text)
+    paths = []
+    for name, text in sorted(planned.generated.items()):
+        path = Path(out_dir) / name
+        try:
+            unchanged = path.read_text(encoding="utf-8") == text
+        except (OSError, UnicodeDecodeError):
+            unchanged = False
+        paths.append(path if unchanged else write_atomic(path, text))
+    return paths
 
 
-def reference_from_plan(plan) -> Reference:
-    """The metrics' reference: the plan's tables and circles, the machine's home."""
-    config = plan.config
+def reference(planned: PlannedRun) -> Reference:
+    """The metrics' reference: the tables the PLC plays and the planned
+    circles, the machine's home and the geometry's targets."""
+    config = planned.config
     params = GantryParams.from_config(config)
-    timing = plan.trajectory1.timing        # section 5.3, per cycle (one row)
     spm = params.steps_per_m
     targets = move_targets(params.home_steps(), round(config.geometry.drop1_x_m * spm),
                            round(config.geometry.drop2_x_m * spm))
-    return Reference.from_tables(plan.tables, plan.trajectory1.circle, plan.trajectory2.circle,
-                                 spm, params.home_steps(),
-                                 float(config.plc.scan_time_s), timing.start_stops_planned,
-                                 dict(timing.motor_starts_planned), targets)
+    return Reference.from_tables(planned.tables, planned.circle1, planned.circle2,
+                                 spm, params.home_steps(), float(config.plc.scan_time_s),
+                                 planned.start_events, dict(planned.motor_starts), targets)
 
 
-def cycle_time_estimate_s(plan, rows: int) -> float:
+def cycle_time_estimate_s(planned: PlannedRun, rows: int) -> float:
     """Planned time of ``rows`` rows: moves, dwells and tray advances."""
-    c, t = plan.config, plan.tables
+    c, t = planned.config, planned.tables
     per_arc = {1: t.arc1.total_s, 0: t.arc2.total_s}
     total = 0.0
     for row in range(1, rows + 1):
@@ -366,22 +367,23 @@ class SimResult:
         return self.record.sim_time_s / self.record.wall_s if self.record.wall_s > 0 else math.inf
 
 
-def prepare_program(plan, plc_dir: Path, build_dir: Path) -> list[Path]:
-    """Generate the tables of ``plan`` into ``build_dir/generated`` and list the
+def prepare_program(planned: PlannedRun, plc_dir: Path, build_dir: Path) -> list[Path]:
+    """Write the tables of ``planned`` into ``build_dir/generated`` and list the
     sources every backend gets."""
     generated = Path(build_dir) / "generated"
-    write_tables(plan, generated)
+    write_tables(planned, generated)
     return program_sources(Path(plc_dir), generated)
 
 
-def simulate(config, options: SimOptions, backend: PlcBackend | None = None, plan=None) -> SimResult:
-    """Plan, generate, load, run and measure.  ``backend`` and ``plan`` may be
-    given (tests); otherwise they are selected and computed here."""
-    from codegen.plan import plan as make_plan
-
-    if plan is None:
-        plan = make_plan(config)
-    config = plan.config
+def simulate(config, options: SimOptions, backend: PlcBackend | None = None, plan=None,
+             planned: PlannedRun | None = None) -> SimResult:
+    """Plan, generate, load, run and measure.  ``backend`` may be given, and the
+    plan as a :class:`codegen.plan.Plan` (``plan``) or as what the simulation
+    takes of it (``planned``); otherwise they are selected here and the plan
+    comes from :func:`runner.plan_cache.planned_run`."""
+    if planned is None:
+        planned = PlannedRun.from_plan(plan) if plan is not None else planned_run(config)
+    config = planned.config
     rows = options.rows if options.rows is not None else DEFAULT_ROWS
     if not 1 <= rows <= config.geometry.rows_per_tray:
         raise PickarmError(f"--rows must be 1..{config.geometry.rows_per_tray} "
@@ -399,8 +401,8 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
     bar = None
     try:
         check_loop(options.loop, backend.name, trace is not None)
-        backend.load(prepare_program(plan, plc_dir, options.build_dir), dt)
-        estimate = cycle_time_estimate_s(plan, rows)
+        backend.load(prepare_program(planned, plc_dir, options.build_dir), dt)
+        estimate = cycle_time_estimate_s(planned, rows)
         cap = options.cap_s if options.cap_s is not None else 1.5 * estimate + 2.0
         if options.reset_after_fault_s is not None:
             cap += estimate + options.reset_after_fault_s
@@ -419,14 +421,25 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
         if bar is not None:
             bar.close()
     trace_path = trace.close() if trace is not None else None
-    return measure(backend.name, rows, dt, record, plant, reference_from_plan(plan), trace_path)
+    return measure(backend.name, rows, dt, record, plant, reference(planned), trace_path,
+                   path_kernel_for(backend))
+
+
+def path_kernel_for(backend: PlcBackend):
+    """The C path-deviation kernel linked into a matiec program's library (the
+    pure-Python reference's numbers: ~1 ms for a full tray where the reference
+    takes ~50 ms), or None: other backends use the reference."""
+    if backend.name != "matiec":
+        return None
+    from .cmetrics import path_kernel
+    return path_kernel(backend.library)
 
 
 def measure(backend_name: str, rows: int, dt: float, record: RunRecord, plant: Gantry,
-            ref: Reference, trace_path: Path | None = None) -> SimResult:
-    """Metrics of a finished run."""
+            ref: Reference, trace_path: Path | None = None, path_kernel=None) -> SimResult:
+    """Metrics of a finished run (``path_kernel``: see runner.metrics.move_metrics)."""
     windows = record.recorder.windows(record.sim_time_s)
-    moves = move_metrics(windows, plant.x.log, plant.y.log, ref, record.sim_time_s)
+    moves = move_metrics(windows, plant.x.log, plant.y.log, ref, record.sim_time_s, path_kernel)
     return SimResult(backend_name, rows, dt, record, moves, totals(moves, ref),
                      record.recorder.faults(), dict(plant.log.fault_times), plant, trace_path)
 

@@ -96,16 +96,15 @@ def register(subparsers) -> None:
 
 # ---------------------------------------------------------------- simulate
 
-def _options(args, config, trace: Path | None):
+def _options(args, planned, trace: Path | None):
     from .gantry import parse_fault
-    from .simulate import SimOptions, cycle_time_estimate_s
+    from .simulate import DEFAULT_ROWS, SimOptions, cycle_time_estimate_s
 
     faults = ()
     if args.fault:
-        from codegen.plan import plan as make_plan
-        rng = random.Random(config.simulation.seed)
-        rows = args.rows if args.rows is not None else 2
-        horizon = cycle_time_estimate_s(make_plan(config), rows)
+        rng = random.Random(planned.config.simulation.seed)
+        rows = args.rows if args.rows is not None else DEFAULT_ROWS
+        horizon = cycle_time_estimate_s(planned, rows)
         faults = tuple(parse_fault(spec, rng, horizon) for spec in args.fault)
     extra = {}
     if args.plc:
@@ -135,13 +134,15 @@ def _load(args):
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from .plan_cache import planned_run
     from .simulate import simulate
     config = _load(args)
     if args.rows is not None and not 1 <= args.rows <= config.geometry.rows_per_tray:
         raise PickarmError(f"--rows must be 1..{config.geometry.rows_per_tray} "
                            f"(geometry.rows_per_tray), got {args.rows}")
     trace = Path(args.trace) if args.trace else None
-    result = simulate(config, _options(args, config, trace))
+    planned = planned_run(config)
+    result = simulate(config, _options(args, planned, trace), planned=planned)
     if args.json:
         sys.stdout.write(json.dumps(result_json(result), indent=2, allow_nan=False) + "\n")
     else:

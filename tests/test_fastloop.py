@@ -204,13 +204,14 @@ def test_tool_memo_gives_the_same_identities(matiec, tmp_path):
 
 
 def test_unchanged_tables_are_not_rewritten(default_plan, tmp_path):
+    from runner.plan_cache import PlannedRun
     from runner.simulate import write_tables
-    path = write_tables(default_plan, tmp_path)
+    planned = PlannedRun.from_plan(default_plan)
+    [path] = write_tables(planned, tmp_path)
     before = path.stat().st_mtime_ns
-    path_again = write_tables(default_plan, tmp_path)
-    assert path_again == path and path.stat().st_mtime_ns == before
+    assert write_tables(planned, tmp_path) == [path] and path.stat().st_mtime_ns == before
     other = make_plan(config_with(load_config(None), {}, sections=12))
-    write_tables(other, tmp_path)
+    write_tables(PlannedRun.from_plan(other), tmp_path)
     assert "sections 12" in path.read_text(encoding="utf-8").splitlines()[0]
 
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from codegen.errors import TableError
 from codegen.st import (MAX_SECTIONS, TABLES_FILE, SequenceParams, check_identifier, header_for,
@@ -108,6 +111,15 @@ def test_real_literal_round_trips_through_float32(value):
     assert "." in text and not text.startswith("-")
     assert real_literal(real_value(float(text))) == text
     assert abs(float(text) - value) <= max(5e-4, abs(value) * 2**-23)
+
+
+@given(st.floats(allow_nan=False, width=64))
+def test_real_value_is_numpys_float32_rounding(value):
+    # codegen/st.py rounds without numpy (the simulate path does not import it)
+    with np.errstate(over="ignore"):
+        expected = float(np.float32(value))
+    assert real_value(value) == expected
+    assert math.copysign(1.0, real_value(value)) == math.copysign(1.0, expected)
 
 
 def test_planned_durations_are_whole_microseconds_summing_to_the_total():

@@ -1,0 +1,32 @@
+/* pickarm: the per-vertex path deviation of runner/metrics.py in C.
+ *
+ * The definition lives in runner/metrics.py's module docstring ("Path
+ * deviation"); metrics.path_deviation is the reference and this kernel follows
+ * it operation for operation, so that (built with -ffp-contract=off, no
+ * fast-math) both give the same doubles.  Bound by runner/cmetrics.py.
+ */
+#ifndef PA_PATHDEV_H
+#define PA_PATHDEV_H
+
+#include <stdint.h>
+
+#include "plant.h"
+
+/* Consecutive pulses of one axis, located in its burst log: metrics.Span plus
+   the log (PulseTrainLog.bursts as pa_burst records). */
+typedef struct {
+    const pa_burst *bursts;
+    int64_t n_bursts;
+    int64_t burst;        /* burst holding the first pulse */
+    int64_t offset;       /* the first pulse's index within that burst */
+    int64_t count;        /* pulses in the span */
+    int64_t position;     /* carriage position (steps) before the first pulse */
+} pa_span;
+
+/* Largest distance (out[0], m) and sum of squared distances (out[1], m^2) of
+   the vertices of spans x and y from the circle (cx, cy, r).  Returns 0, or -1
+   when a span is malformed or runs past its log (out untouched). */
+int pa_path_deviation(const pa_span *x, const pa_span *y, double cx, double cy, double r,
+                      double steps_per_m, double out[2]);
+
+#endif
