@@ -278,8 +278,9 @@ def run() -> str:
         f"Machine: {cpu_model()}, {os.cpu_count()} cores, Python {platform.python_version()} "
         f"({platform.system()} {platform.machine()}). A full tray of {ROWS} rows at 1 ms scans, "
         f"default configuration; median of {RUNS} whole-process runs after a warm-up run "
-        "(build caches and Python's bytecode cache warm). The machine is shared, so figures "
-        "vary by some 20 % between invocations.",
+        "(build caches, the plan cache and Python's bytecode cache warm). The machine is "
+        "shared: figures vary by some 20 % between quiet invocations, and invocations under "
+        "other load have measured up to twice these times, so compare figures within one invocation.",
         "",
         "| backend | scan loop | simulated s | scans | process wall s (median) | real-time factor "
         "| target | per scan: program us | plant us | loop us | total us |",
