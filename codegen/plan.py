@@ -329,21 +329,40 @@ def plan_warnings(p: Plan) -> list[str]:
     2 pulses / dt more than the law does (codegen.pulses: rounding to the
     nearest pulse; a ramp's boundary step likewise), an extra 2 / dt**2
     pulses/s^2.  Once that exceeds the maximum acceleration, more sections make
-    the table rougher, not smoother.
+    the table rougher, not smoother.  Likewise, where an axis moves less than
+    half a pulse per section (Y near the arc's apex) its sections round to no
+    pulse at all, and the motor stops and restarts in the middle of the move.
     """
-    if p.method != "exact":
-        return []
-    accel_hz_s = p.config.motion.max_accel_m_s2 * p.config.steps_per_m
     out = []
+    if p.method == "exact":
+        accel_hz_s = p.config.motion.max_accel_m_s2 * p.config.steps_per_m
+        for move in p.tables.moves():
+            dt = min(move.durations_s)
+            if 2.0 / (dt * dt) > accel_hz_s:
+                out.append(f"move {move.name}: sections of {dt * 1e3:.3g} ms are so short that rounding "
+                           f"to whole pulses alone may step the frequency by up to "
+                           f"{2.0 / (dt * dt) / p.config.steps_per_m:.3g} m/s^2, above "
+                           f"motion.max_accel_m_s2 = {p.config.motion.max_accel_m_s2:g}; "
+                           "use fewer planning.sections")
     for move in p.tables.moves():
-        dt = min(move.durations_s)
-        if 2.0 / (dt * dt) > accel_hz_s:
-            out.append(f"move {move.name}: sections of {dt * 1e3:.3g} ms are so short that rounding "
-                       f"to whole pulses alone may step the frequency by up to "
-                       f"{2.0 / (dt * dt) / p.config.steps_per_m:.3g} m/s^2, above "
-                       f"motion.max_accel_m_s2 = {p.config.motion.max_accel_m_s2:g}; "
-                       "use fewer planning.sections")
+        for axis, table in (("X", move.x), ("Y", move.y)):
+            stops = mid_move_stops(table.segments)
+            if stops:
+                where = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in stops)
+                times = "once" if len(stops) == 1 else f"{len(stops)} times"
+                out.append(f"move {move.name}: axis {axis} has no pulse in sections {where} between "
+                           f"moving sections, so its motor stops and restarts mid-move {times} "
+                           "(start-stops that section 5.3's timing does not count); "
+                           "use fewer planning.sections")
     return out
+
+
+def mid_move_stops(segments) -> list[tuple[int, int]]:
+    """Runs of zero-pulse sections between moving sections of one axis, as
+    1-based ``(first, last)`` section numbers: where its motor stops and
+    restarts within the move (a late start or an early stop is not one)."""
+    moving = [k for k, s in enumerate(segments, 1) if s.pulses > 0]
+    return [(a + 1, b - 1) for a, b in zip(moving, moving[1:]) if b > a + 1]
 
 
 #: The PLC queues one section ahead and the pulse output takes at most one

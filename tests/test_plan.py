@@ -229,3 +229,43 @@ def test_ramp_tables(config):
     assert ramps, "an accelerating X axis must get ramps"
     for seg, dt in zip(p.tables.arc1.x.segments, p.tables.arc1.durations_s):
         assert (seg.start_hz + seg.end_hz) / 2 * dt == pytest.approx(seg.pulses, rel=1e-12)
+
+
+# ---------------------------------------------------------------- mid-move stops
+
+def _segs(pulses):
+    from codegen.table import Segment
+    return [Segment(1.0, 1.0, n, True) for n in pulses]
+
+
+def test_mid_move_stops_are_the_gaps_between_moving_sections():
+    from codegen.plan import mid_move_stops
+    assert mid_move_stops(_segs([3, 2, 1, 1, 2, 3])) == []
+    assert mid_move_stops(_segs([0, 0, 4, 5, 0, 0])) == []            # late start, early stop
+    assert mid_move_stops(_segs([0] * 5)) == []
+    assert mid_move_stops(_segs([2, 0, 0, 2, 0, 1, 0])) == [(2, 3), (5, 5)]
+
+
+def test_apex_sections_without_pulses_are_warned_about():
+    """Near the apex Y moves less than half a pulse per section once sections
+    are short: at 100 sections the exact tables hold Y sections without a
+    pulse between moving ones, so Y stops and restarts there, and the warning
+    names those sections and the table's own count of starts agrees."""
+    from codegen.plan import plan_warnings
+    from runner.metrics import planned_runs
+    assert not [w for w in plan_warnings(plan(load_config(None))) if "no pulse" in w]
+    fine = plan(config_with(load_config(None), sections=100))
+    warnings = [w for w in plan_warnings(fine) if "no pulse" in w]
+    assert warnings and all(w.startswith("move arc") and "axis Y" in w for w in warnings)
+    for move in (fine.tables.arc1, fine.tables.arc2):
+        zero = [k for k, s in enumerate(move.y.segments, 1) if s.pulses == 0]
+        [line] = [w for w in warnings if w.startswith(f"move {move.name}:")]
+        named = line.split("sections ")[1].split(" between")[0]
+        listed = []
+        for part in named.split(", "):
+            a, _, b = part.partition("-")
+            listed += range(int(a), int(b or a) + 1)
+        assert listed == zero
+        stops = len(named.split(", "))
+        assert planned_runs(move.y.segments) == 1 + stops
+        assert ("once" in line) == (stops == 1)
