@@ -118,7 +118,7 @@ def stages(build: Path) -> dict[str, float]:
     mark("plan (from its cache)")
     from runner.backend import select_backend
     from runner.simulate import (PLC_DIR, Operator, cycle_time_estimate_s, measure, path_kernel_for,
-                                 prepare_program, reference, scan_loop)
+                                 prepare_program, metrics_reference, scan_loop)
     from runner.gantry import Gantry, GantryParams
     from runner.iomap import check_required, read_iomap
     check_required(read_iomap(PLC_DIR / "softplc" / "softplc.st"))
@@ -132,7 +132,7 @@ def stages(build: Path) -> dict[str, float]:
     record = scan_loop("auto", backend, plant, Operator(ROWS), dt,
                        1.5 * cycle_time_estimate_s(planned, ROWS) + 2.0)
     mark("scan loop")
-    result = measure(backend.name, ROWS, dt, record, plant, reference(planned),
+    result = measure(backend.name, ROWS, dt, record, plant, metrics_reference(planned),
                      path_kernel=path_kernel_for(backend))
     mark("metrics")
     from runner.simulate_cli import result_json

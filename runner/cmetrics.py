@@ -6,7 +6,7 @@ pathdev.c into every matiec program.  The kernel computes exactly what
 :func:`runner.metrics.path_deviation` computes (same doubles; the definition
 is in runner/metrics.py's module docstring), only faster: a full tray's
 ~117k arc vertices take about a millisecond here, the pure-Python reference
-some 70.
+tens of milliseconds.
 
 Each axis's bursts cross to C once per run: :func:`packed_bursts` packs them
 into the C layout of ``pa_burst`` and keeps the bytes with the axis's index;
@@ -22,6 +22,7 @@ from itertools import chain
 from .metrics import AxisPulses, PathKernel, Span
 
 SYMBOL = "pa_path_deviation"
+_BURST = struct.Struct("=ddqq")         # plant.h pa_burst
 
 
 class _Span(ctypes.Structure):
@@ -46,7 +47,9 @@ def packed_bursts(axis: AxisPulses) -> bytes:
 
 
 def _c_span(axis: AxisPulses, span: Span) -> _Span:
-    return _Span(packed_bursts(axis), len(axis.bursts), span.burst, span.offset, span.count,
+    packed = packed_bursts(axis)
+    # the count of what was packed, not of the log now: C reads only the packed bytes
+    return _Span(packed, len(packed) // _BURST.size, span.burst, span.offset, span.count,
                  span.position)
 
 

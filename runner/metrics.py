@@ -66,7 +66,6 @@ from .pto import PulseTrainLog
 
 #: The PLC's MoveId values (docs/architecture.md, Soft-PLC I/O map).
 MOVE_NAMES = {1: "lift", 2: "arc1", 3: "arc1_return", 4: "arc2", 5: "arc2_return", 6: "descent"}
-ARC_MOVES = (2, 3, 4, 5)
 #: The PLC's recovery to home after a fault (plc/README.md): no table to compare with.
 RECOVER_MOVE = 7
 
@@ -388,7 +387,7 @@ def first_reaching(axis: AxisPulses, i0: int, i1: int, thresholds_m: list[float]
 
 # ---------------------------------------------------------------- per move
 
-def planned_runs(segments) -> int:
+def table_start_stops(segments) -> int:
     """Start-stops a table predicts for one axis: runs of non-zero sections."""
     runs, moving = 0, False
     for s in segments:
@@ -407,7 +406,7 @@ class _AxisPlan:
     durations: tuple[float, ...]
     boundaries: tuple[float, ...]          # planned section ends from the move start
     planned_pulses: int
-    planned_runs: int
+    start_stops: int
     signed_total: int
     #: section -> first-pulse period of the section after it, filled on first
     #: use (as before: a section no run reaches is never evaluated)
@@ -417,7 +416,7 @@ class _AxisPlan:
     def of(cls, axis_table, durations) -> "_AxisPlan":
         segs = tuple(axis_table.segments)
         return cls(segs, tuple(durations), tuple(accumulate(durations)), sum(s.pulses for s in segs),
-                   planned_runs(segs), axis_table.signed_total)
+                   table_start_stops(segs), axis_table.signed_total)
 
     def next_period(self, k: int) -> float:
         period = self.periods.get(k)
@@ -539,7 +538,7 @@ def _axis_metrics(a: AxisPulses, pulse_range: tuple[int, int], starts: int, plan
     return AxisMetrics(pulses=i1 - i0, planned_pulses=plan.planned_pulses,
                        endpoint_error=end - nominal,
                        target_error=end - target if target is not None else None,
-                       starts=starts, planned_starts=plan.planned_runs,
+                       starts=starts, planned_starts=plan.start_stops,
                        max_drift_s=drift, max_gap_ratio=gap)
 
 

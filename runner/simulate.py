@@ -303,7 +303,7 @@ def write_tables(planned: PlannedRun, out_dir: Path) -> list[Path]:
     return paths
 
 
-def reference(planned: PlannedRun) -> Reference:
+def metrics_reference(planned: PlannedRun) -> Reference:
     """The metrics' reference: the tables the PLC plays and the planned
     circles, the machine's home and the geometry's targets."""
     config = planned.config
@@ -381,9 +381,12 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
     plan as a :class:`codegen.plan.Plan` (``plan``) or as what the simulation
     takes of it (``planned``); otherwise they are selected here and the plan
     comes from :func:`runner.plan_cache.planned_run`."""
+    if plan is not None and planned is not None:
+        raise TypeError("simulate: give the plan as plan or as planned, not both")
     if planned is None:
         planned = PlannedRun.from_plan(plan) if plan is not None else planned_run(config)
-    config = planned.config
+    if planned.config != config:
+        raise ValueError("simulate: config is not the configuration of the plan given")
     rows = options.rows if options.rows is not None else DEFAULT_ROWS
     if not 1 <= rows <= config.geometry.rows_per_tray:
         raise PickarmError(f"--rows must be 1..{config.geometry.rows_per_tray} "
@@ -421,14 +424,15 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
         if bar is not None:
             bar.close()
     trace_path = trace.close() if trace is not None else None
-    return measure(backend.name, rows, dt, record, plant, reference(planned), trace_path,
+    return measure(backend.name, rows, dt, record, plant, metrics_reference(planned), trace_path,
                    path_kernel_for(backend))
 
 
 def path_kernel_for(backend: PlcBackend):
     """The C path-deviation kernel linked into a matiec program's library (the
-    pure-Python reference's numbers: ~1 ms for a full tray where the reference
-    takes ~50 ms), or None: other backends use the reference."""
+    pure-Python reference's numbers: about a millisecond for a full tray, where
+    the reference takes tens of milliseconds), or None: other backends use the
+    reference."""
     if backend.name != "matiec":
         return None
     from .cmetrics import path_kernel

@@ -24,11 +24,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from codegen.errors import PickarmError
 from codegen.table import AxisTable, MoveTable, Segment
 from runner import cbuild, cmetrics
 from runner.metrics import (MOVE_NAMES, RECOVER_MOVE, TABLE8_X_M, AxisMetrics, AxisPulses, MoveMetrics,
                             MoveWindow, Reference, Span, first_pulse_period_s, first_reaching, move_metrics, path_deviation,
-                            planned_runs, to_jsonable, totals)
+                            table_start_stops, to_jsonable, totals)
 from runner.pto import PulseTrainLog
 
 REPO = Path(__file__).resolve().parent.parent
@@ -144,7 +145,7 @@ def ref_move_metrics(windows, x_log, y_log, ref, t_run_end):
                                     endpoint_error=int(a.positions[i1]) - nominal[k],
                                     target_error=(int(a.positions[i1]) - ref.targets[w.move_id][k]
                                                   if ref.targets and w.move_id in ref.targets else None),
-                                    starts=starts, planned_starts=planned_runs(segs),
+                                    starts=starts, planned_starts=table_start_stops(segs),
                                     max_drift_s=drift, max_gap_ratio=gap))
         duration = (last_pulse - t0) if math.isfinite(last_pulse) else 0.0
         m = MoveMetrics(index=len(out), move_id=w.move_id, name=MOVE_NAMES[w.move_id], row=w.row,
@@ -410,7 +411,7 @@ def c_kernel(tmp_path_factory):
     matiec needed); skipped when there is no C compiler."""
     try:
         cc = cbuild.find_cc()
-    except Exception as exc:                     # PickarmError: no compiler
+    except PickarmError as exc:
         pytest.skip(f"no C compiler: {exc}")
     out = tmp_path_factory.mktemp("pathdev") / "libpathdev.so"
     done = subprocess.run([cc, *cbuild.CFLAGS, str(cbuild.CSIM_DIR / "pathdev.c"), "-o", str(out),
@@ -419,6 +420,19 @@ def c_kernel(tmp_path_factory):
     kernel = cmetrics.path_kernel(ctypes.CDLL(str(out)))
     assert kernel is not None
     return kernel
+
+
+@pytest.mark.parametrize("source", cbuild.CSIM_SOURCES)
+def test_our_c_compiles_without_warnings(source):
+    """cbuild passes -w for matiec's generated C; pickarm's own C must not
+    need it."""
+    try:
+        cc = cbuild.find_cc()
+    except PickarmError as exc:
+        pytest.skip(f"no C compiler: {exc}")
+    done = subprocess.run([cc, "-Wall", "-Wextra", "-Werror", "-fsyntax-only",
+                           str(cbuild.CSIM_DIR / source)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
 
 
 @st.composite

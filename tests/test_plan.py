@@ -252,7 +252,7 @@ def test_apex_sections_without_pulses_are_warned_about():
     pulse between moving ones, so Y stops and restarts there, and the warning
     names those sections and the table's own count of starts agrees."""
     from codegen.plan import plan_warnings
-    from runner.metrics import planned_runs
+    from runner.metrics import table_start_stops
     assert not [w for w in plan_warnings(plan(load_config(None))) if "no pulse" in w]
     fine = plan(config_with(load_config(None), sections=100))
     warnings = [w for w in plan_warnings(fine) if "no pulse" in w]
@@ -267,5 +267,5 @@ def test_apex_sections_without_pulses_are_warned_about():
             listed += range(int(a), int(b or a) + 1)
         assert listed == zero
         stops = len(named.split(", "))
-        assert planned_runs(move.y.segments) == 1 + stops
+        assert table_start_stops(move.y.segments) == 1 + stops
         assert ("once" in line) == (stops == 1)

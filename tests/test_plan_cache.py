@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 import codegen.plan
 from codegen.config import config_with, load_config
+from codegen.errors import PickarmError
 from codegen.st import generate
 from runner import plan_cache
-from runner.plan_cache import PlannedRun, cache_dir, cache_key, planned_run
+from runner.plan_cache import PlannedRun, cache_dir, cache_key, code_digest, code_files, planned_run
 
 from conftest import REPO
 
@@ -64,23 +68,76 @@ def test_the_key_follows_the_configuration_and_the_code(cache, monkeypatch, tmp_
     key = cache_key(config)
     assert cache_key(config_with(config, sections=12)) != key
     assert cache_key(config_with(config, {"drive.lead_m": 0.005})) != key
+    monkeypatch.setattr(plan_cache, "_DIGEST", "0" * 64)        # other code: another key
+    assert cache_key(config) != key
+
+
+def test_the_digest_covers_the_planner_numpy_and_this_module(monkeypatch, tmp_path):
+    names = {p.name for p in code_files()}
+    planner = {p.name for p in (Path(codegen.plan.__file__).parent).glob("*.py")}
+    assert planner <= names and {"plan_cache.py", "version.py"} <= names
+    assert "plan.py" in planner and "pulses.py" in planner
     source = tmp_path / "planner.py"
     source.write_text("A = 1\n", encoding="utf-8")
-    monkeypatch.setattr(plan_cache, "_code_files", lambda: [source])
-    before = cache_key(config)
+    monkeypatch.setattr(plan_cache, "code_files", lambda: [source])
+    before = code_digest()
     source.write_text("A = 2\n", encoding="utf-8")
-    assert cache_key(config) != before
+    assert code_digest() != before
+
+
+def test_a_process_whose_code_changed_stores_nothing(cache, monkeypatch):
+    """The plan in memory may be the old code's; under the new code's key it
+    would be read by every later process."""
+    monkeypatch.setattr(plan_cache, "code_digest", lambda: "changed")
+    config = load_config(None)
+    assert planned_run(config) == planned_run(config, use_cache=False)
+    assert not cache.exists() or not list(cache.iterdir())
+
+
+def _write_entry(path, d) -> None:
+    payload = json.dumps(d).encode()
+    path.write_bytes(plan_cache._MAGIC + b" " + hashlib.sha256(payload).hexdigest().encode()
+                     + b"\n" + payload)
 
 
 def test_a_broken_entry_is_planned_anew_and_replaced(cache):
     config = load_config(None)
     good = planned_run(config)
     entry = cache / f"{cache_key(config)}.json"
-    for broken in ("{not json", json.dumps({"format": plan_cache.FORMAT}), "[]",
-                   json.dumps({"format": plan_cache.FORMAT + 1})):
-        entry.write_text(broken, encoding="utf-8")
+    sound = entry.read_bytes()
+    d = json.loads(sound.partition(b"\n")[2])
+    entry.write_bytes(sound[:-40])                              # truncated: the digest fails
+    assert planned_run(config) == good and entry.read_bytes() == sound
+    edited = sound.replace(b'"start_events":4', b'"start_events":5')
+    assert edited != sound                                      # an edit the digest must catch
+    entry.write_bytes(edited)
+    assert planned_run(config) == good and entry.read_bytes() == sound
+    broken = [[], {"format": plan_cache.FORMAT}, dict(d, format=plan_cache.FORMAT + 1),
+              dict(d, tables="lift"), dict(d, start_events="3"), dict(d, generated={}),
+              dict(d, generated={"../../evil.st": "X"}), dict(d, circles=[{"center": [0, 0], "radius": None}] * 2),
+              dict(d, tables=dict(d["tables"], lift=dict(d["tables"]["lift"], x=[[1.0, 1.0, 2.5, True]])))]
+    for bad in broken:
+        _write_entry(entry, bad)
         assert planned_run(config) == good
-        assert json.loads(entry.read_text(encoding="utf-8"))["format"] == plan_cache.FORMAT
+        assert entry.read_bytes() == sound
+
+
+def test_the_least_recently_used_entries_go(cache):
+    cache.mkdir(parents=True)
+    for k in range(5):
+        path = cache / f"{k}.json"
+        path.write_text("x", encoding="utf-8")
+        os.utime(path, ns=(10**18 + k, 10**18 + k))
+    plan_cache.prune(cache, 2)
+    assert sorted(p.name for p in cache.iterdir()) == ["3.json", "4.json"]
+    config = load_config(None)
+    planned_run(config)                                         # stores, then prunes to MAX_ENTRIES
+    entry = cache / f"{cache_key(config)}.json"
+    os.utime(entry, ns=(0, 0))
+    planned_run(config)                                         # a hit marks it used
+    assert entry.stat().st_mtime_ns > 10**18 + 4
+    plan_cache.prune(cache, 1)
+    assert [p.name for p in cache.iterdir()] == [entry.name]
 
 
 def test_a_cache_that_cannot_be_written_only_costs_time(tmp_path, monkeypatch):
@@ -93,7 +150,7 @@ def test_a_cache_that_cannot_be_written_only_costs_time(tmp_path, monkeypatch):
 
 def test_planning_errors_are_not_cached(cache):
     bad = config_with(load_config(None), {"plc.scan_time_s": 0.5})   # sections shorter than 2 scans
-    with pytest.raises(Exception) as first:
+    with pytest.raises(PickarmError) as first:
         planned_run(bad)
     assert "scan" in str(first.value)
     assert not cache.exists() or not list(cache.iterdir())
@@ -121,3 +178,15 @@ def test_the_simulate_path_does_not_import_the_planner_when_warm(tmp_path):
         outputs.append(done.stdout.strip())
     assert "codegen.plan" in outputs[0]      # the check can see a planner import
     assert outputs[1] == ""
+
+
+def test_simulate_takes_one_plan_of_its_own_configuration(cache, tmp_path):
+    from runner.simulate import SimOptions, simulate
+    config = load_config(None)
+    planned = planned_run(config)
+    options = SimOptions(rows=1, backend="engine", build_dir=tmp_path / "b")
+    with pytest.raises(ValueError, match="not the configuration of the plan"):
+        simulate(config_with(config, sections=12), options, planned=planned)
+    with pytest.raises(TypeError, match="not both"):
+        simulate(config, options, plan=codegen.plan.plan(config), planned=planned)
+    assert not (tmp_path / "b").exists()

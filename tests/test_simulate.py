@@ -30,7 +30,7 @@ from runner.gantry import Gantry, GantryParams
 from runner.iomap import check_required, parse_iomap, read_iomap
 from runner.metrics import TABLE8_X_M
 from runner.plan_cache import PlannedRun
-from runner.simulate import Operator, measure, reference, run_loop
+from runner.simulate import Operator, measure, metrics_reference, run_loop
 from runner.trace import TraceWriter, read_trace
 
 OUTPUTS = dict(XEnable=False, XDir=True, XNextDir=True, XNextValid=False, XFreq=0.0, XPreset=0,
@@ -212,7 +212,7 @@ def standin_run(config, rows=2, faults=(), sections=None, shape=None, reset_afte
         tw = TraceWriter(trace, ["Start", "EStopOk", "XCount", "YCount"], ["XEnable", "XFreq", "MoveId"])
     record = run_loop(plc, gantry, Operator(rows, reset_after_s=reset_after), dt, 60.0, tw)
     path = tw.close() if tw else None
-    return measure(plc.name, rows, dt, record, gantry, reference(PlannedRun.from_plan(plan)), path), plan
+    return measure(plc.name, rows, dt, record, gantry, metrics_reference(PlannedRun.from_plan(plan)), path), plan
 
 
 @pytest.fixture(scope="module")
