@@ -35,16 +35,18 @@ import math
 import os
 import re
 import shutil
-import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 from codegen.errors import PickarmError
 from codegen.st_comments import blank_comments
 
 from .toolchain import Matiec
+
+if TYPE_CHECKING:     # subprocess loads only for a build (~3 ms of every start-up)
+    import subprocess
 
 #: Bump when the generated glue or the build steps change meaning.
 GLUE_VERSION = 2
@@ -511,6 +513,7 @@ def cc_identity(cc: str, memo: ToolMemo | None = None) -> str:
 
 @functools.lru_cache(maxsize=8)
 def _cc_banner(cc: str) -> str:
+    import subprocess
     try:
         done = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
     except OSError as exc:
@@ -565,6 +568,7 @@ def translate_diagnostic(output: str, pattern: re.Pattern, lines: LineMap, tool:
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    import subprocess
     try:
         return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, errors="replace", timeout=600)
     except OSError as exc:

@@ -23,6 +23,7 @@ import time
 from dataclasses import dataclass, field
 from operator import itemgetter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from codegen.errors import PickarmError
 
@@ -33,7 +34,9 @@ from .metrics import (MoveMetrics, MoveWindow, Reference, Totals, move_metrics, 
                       totals)
 from .plan_cache import PlannedRun, planned_run
 from .plant import Plant
-from .trace import TraceWriter
+
+if TYPE_CHECKING:       # the CSV writer loads only for a run with a trace
+    from .trace import TraceWriter
 
 REPO = Path(__file__).resolve().parent.parent
 PLC_DIR = REPO / "plc"
@@ -399,6 +402,7 @@ def simulate(config, options: SimOptions, backend: PlcBackend | None = None, pla
     dt = float(config.plc.scan_time_s)
     trace = None
     if options.trace is not None:       # opened first: a bad path fails before the build
+        from .trace import TraceWriter
         trace = TraceWriter(options.trace, [s.name for s in iomap.inputs],
                             [s.name for s in iomap.outputs])
     bar = None
