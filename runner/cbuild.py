@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 from codegen.errors import PickarmError
 from codegen.st_comments import blank_comments
 
+from . import cache as caches
 from .toolchain import Matiec
 
 if TYPE_CHECKING:     # subprocess loads only for a build (~3 ms of every start-up)
@@ -522,11 +523,8 @@ def _cc_banner(cc: str) -> str:
 
 
 def cache_root() -> Path:
-    """``$XDG_CACHE_HOME/pickarm/matiec`` when set, else ``.cache/pickarm/matiec``
-    in the repository (gitignored)."""
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else Path(__file__).resolve().parent.parent / ".cache"
-    return base / "pickarm" / "matiec"
+    """Where builds are kept (:func:`runner.cache.cache_dir`)."""
+    return caches.cache_dir("matiec")
 
 
 def csim_identity() -> str:
@@ -646,6 +644,7 @@ def build(sources: Sequence[Path], scan_time_s: float, matiec: Matiec,
     memo.save()
     if _complete(final):
         located = parse_located((final / LOCATED_FILE).read_text(encoding="utf-8", errors="replace"))
+        caches.mark_used(final)
         return BuiltProgram(final, name, tuple(located))
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -665,4 +664,5 @@ def build(sources: Sequence[Path], scan_time_s: float, matiec: Matiec,
     finally:
         if workdir.exists():
             shutil.rmtree(workdir, ignore_errors=True)
+    caches.prune(root, caches.LIMITS["matiec"])
     return BuiltProgram(final, name, tuple(located))

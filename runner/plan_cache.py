@@ -21,8 +21,9 @@ new code's key.  An entry is a header line with the SHA-256 of the JSON that
 follows; an entry that fails that check or does not decode is planned anew and
 replaced.  A fresh plan goes through the same JSON form as a cached one
 (floats as ``repr``, exact), so a warm and a cold run see identical records.
-The least recently used entries beyond :data:`MAX_ENTRIES` are removed when one
-is stored.  A cache that cannot be read or written only costs time.
+The least recently used entries beyond the cache's limit are removed when one
+is stored (:mod:`runner.cache`).  A cache that cannot be read or written only
+costs time.
 """
 
 from __future__ import annotations
@@ -39,10 +40,10 @@ from pathlib import Path
 import codegen
 from codegen.table import MOVE_NAMES, AxisTable, CycleTables, MoveTable, Segment
 
+from . import cache
+
 #: Bump when the entry layout changes.
 FORMAT = 2
-#: Entries kept (each some 16 kB for the default configuration).
-MAX_ENTRIES = 256
 
 _CODEGEN_DIR = Path(codegen.__file__).resolve().parent
 _MAGIC = b"pickarm-plan"
@@ -151,12 +152,8 @@ def _table(d: dict) -> MoveTable:
 # ---------------------------------------------------------------- the key
 
 def cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/pickarm/plans`` when set, else ``.cache/pickarm/plans``
-    beside ``codegen/`` (in a checkout: the repository's gitignored cache, with
-    the build and parse caches)."""
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else _CODEGEN_DIR.parent / ".cache"
-    return base / "pickarm" / "plans"
+    """Where the entries are (:func:`runner.cache.cache_dir`)."""
+    return cache.cache_dir("plans")
 
 
 def code_files() -> list[Path]:
@@ -236,10 +233,7 @@ def _read(entry: Path, config) -> PlannedRun | None:
         record = PlannedRun.from_json(config, d)
     except Exception:                    # any entry that does not decode is a miss
         return None
-    try:
-        os.utime(entry)                  # recently used: kept by the pruning
-    except OSError:
-        pass
+    cache.mark_used(entry)
     return record
 
 
@@ -255,17 +249,4 @@ def _store(entry: Path, d: dict) -> None:
         write_atomic(entry, text)
     except (OSError, PickarmError):      # a read-only cache only costs time
         return
-    prune(entry.parent, MAX_ENTRIES)
-
-
-def prune(directory: Path, keep: int) -> None:
-    """Remove all but the ``keep`` most recently used entries of ``directory``."""
-    try:
-        entries = [(p.stat().st_mtime_ns, p) for p in directory.glob("*.json")]
-    except OSError:
-        return
-    for _, path in sorted(entries, reverse=True)[keep:]:
-        try:
-            path.unlink()
-        except OSError:
-            pass
+    cache.prune(entry.parent, cache.LIMITS["plans"])

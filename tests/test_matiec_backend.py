@@ -279,6 +279,18 @@ def test_build_is_cached_by_content(matiec, cache, tmp_path):
     assert not [p for p in cache.iterdir() if p.name.startswith(".")]  # no temporaries left
 
 
+def test_build_cache_marks_hits_and_keeps_the_most_recent(matiec, cache, monkeypatch):
+    from runner import cache as caches
+    first = cbuild.build(fixture_sources(), 0.001, matiec, cache=cache)
+    os.utime(first.directory, ns=(10**18, 10**18))
+    assert cbuild.build(fixture_sources(), 0.001, matiec, cache=cache).directory == first.directory
+    assert first.directory.stat().st_mtime_ns > 10**18              # the hit marked it used
+    monkeypatch.setitem(caches.LIMITS, "matiec", 1)
+    os.utime(first.directory, ns=(10**18, 10**18))
+    other = cbuild.build(fixture_sources(), 0.002, matiec, cache=cache)
+    assert [p for p in cache.iterdir() if not p.name.startswith(".")] == [other.directory]
+
+
 @pytest.mark.parametrize("lost", [cbuild.LIBRARY_FILE, cbuild.LOCATED_FILE])
 def test_damaged_cache_entry_is_rebuilt(matiec, cache, lost):
     first = cbuild.build(fixture_sources(), 0.001, matiec, cache=cache)

@@ -15,6 +15,7 @@ import codegen.plan
 from codegen.config import config_with, load_config
 from codegen.errors import PickarmError
 from codegen.st import generate
+from runner import cache as runner_cache
 from runner import plan_cache
 from runner.plan_cache import PlannedRun, cache_dir, cache_key, code_digest, code_files, planned_run
 
@@ -122,21 +123,21 @@ def test_a_broken_entry_is_planned_anew_and_replaced(cache):
         assert entry.read_bytes() == sound
 
 
-def test_the_least_recently_used_entries_go(cache):
+def test_the_least_recently_used_entries_go(cache, monkeypatch):
     cache.mkdir(parents=True)
     for k in range(5):
         path = cache / f"{k}.json"
         path.write_text("x", encoding="utf-8")
         os.utime(path, ns=(10**18 + k, 10**18 + k))
-    plan_cache.prune(cache, 2)
-    assert sorted(p.name for p in cache.iterdir()) == ["3.json", "4.json"]
+    monkeypatch.setitem(runner_cache.LIMITS, "plans", 3)
     config = load_config(None)
-    planned_run(config)                                         # stores, then prunes to MAX_ENTRIES
+    planned_run(config)                                         # stores, then prunes to 3
     entry = cache / f"{cache_key(config)}.json"
+    assert sorted(p.name for p in cache.iterdir()) == sorted(["3.json", "4.json", entry.name])
     os.utime(entry, ns=(0, 0))
     planned_run(config)                                         # a hit marks it used
     assert entry.stat().st_mtime_ns > 10**18 + 4
-    plan_cache.prune(cache, 1)
+    runner_cache.prune(cache, 1)
     assert [p.name for p in cache.iterdir()] == [entry.name]
 
 

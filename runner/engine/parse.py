@@ -3,30 +3,29 @@
 blark's Earley parser takes seconds per file, so the transformed result (blark's
 typed dataclasses, with line numbers) is pickled under
 ``$XDG_CACHE_HOME/pickarm/blark/`` or, without that variable,
-``<repo>/.cache/pickarm/blark/``.  The key covers the text and blark's version;
-an unreadable or corrupt entry is ignored and rebuilt.
+``<repo>/.cache/pickarm/blark/`` (:mod:`runner.cache`, which also bounds it).
+The key covers the text and blark's version; an unreadable or corrupt entry is
+ignored and rebuilt.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
 import pickle
 from pathlib import Path
 
 from codegen.atomic import write_atomic
 from codegen.errors import PickarmError
 
-_REPO = Path(__file__).resolve().parents[2]
+from .. import cache
+
 #: Bumped when what is stored changes shape.
 _FORMAT = "1"
 
 
 def cache_dir() -> Path:
-    """Where parse results are kept."""
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg) if xdg else _REPO / ".cache"
-    return base / "pickarm" / "blark"
+    """Where parse results are kept (:func:`runner.cache.cache_dir`)."""
+    return cache.cache_dir("blark")
 
 
 def _blark_version() -> str:
@@ -73,6 +72,7 @@ def parse_text_cached(text: str, filename: str, *, use_cache: bool = True):
     if use_cache:
         cached = _load_cached(entry)
         if cached is not None and type(cached).__name__ == "SourceCode":
+            cache.mark_used(entry)
             return cached, True
     source = parse_text(text, filename)
     if use_cache:
@@ -80,4 +80,6 @@ def parse_text_cached(text: str, filename: str, *, use_cache: bool = True):
             write_atomic(entry, pickle.dumps(source, protocol=pickle.HIGHEST_PROTOCOL))
         except PickarmError:
             pass  # a read-only cache only costs time
+        else:
+            cache.prune(entry.parent, cache.LIMITS["blark"])
     return source, False

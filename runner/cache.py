@@ -1,0 +1,70 @@
+"""pickarm's caches: where they live and how they stay bounded.
+
+Three caches, each a directory of entries named by a content hash, so an
+entry is either right or absent and deleting any of them only costs time:
+
+========== ================================ =========================== ======
+cache      entry                            written by                  kept
+========== ================================ =========================== ======
+``plans``  ``<key>.json``, ~16 kB           :mod:`runner.plan_cache`    256
+``matiec`` ``<key>/`` (library + C), ~0.5 MB :mod:`runner.cbuild`        64
+``blark``  ``<sha256>.pickle``, ~90 kB      :mod:`runner.engine.parse`  256
+========== ================================ =========================== ======
+
+All live under ``$XDG_CACHE_HOME/pickarm/`` when that is set, else under
+``.cache/pickarm/`` beside the packages (in a checkout: the repository's
+gitignored ``.cache``).  A hit marks its entry used; after storing an entry
+the least recently used ones beyond the cache's limit are removed, so a
+parameter sweep does not grow the caches without bound.  Names starting with
+a dot (a build in progress, a temporary file) are never touched.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+_PACKAGES = Path(__file__).resolve().parent.parent
+
+#: Entries kept per cache (see the module docstring).
+LIMITS = {"plans": 256, "matiec": 64, "blark": 256}
+
+
+def cache_dir(name: str) -> Path:
+    """The directory of cache ``name`` (one of :data:`LIMITS`)."""
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else _PACKAGES / ".cache"
+    return base / "pickarm" / name
+
+
+def mark_used(entry: Path) -> None:
+    """Note that ``entry`` was just used (its modification time); a cache that
+    cannot be written is left as it is."""
+    try:
+        os.utime(entry)
+    except OSError:
+        pass
+
+
+def prune(directory: Path, keep: int) -> list[Path]:
+    """Remove all but the ``keep`` most recently used entries of
+    ``directory``; returns what was removed."""
+    try:
+        entries = []
+        for path in directory.iterdir():
+            if not path.name.startswith("."):
+                entries.append((path.stat().st_mtime_ns, path.name, path))
+    except OSError:                  # absent, unreadable, or an entry vanished meanwhile
+        return []
+    removed = []
+    for _, _, path in sorted(entries, reverse=True)[keep:]:
+        try:
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+        except OSError:
+            continue
+        removed.append(path)
+    return removed
