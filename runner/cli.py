@@ -62,5 +62,39 @@ def main(argv: list[str] | None = None) -> int:
     return int(status or 0)
 
 
+def entry() -> None:
+    """The ``pickarm`` command: :func:`main`, then end the process without the
+    interpreter's teardown.
+
+    Freeing every module and object at exit costs 15-30 ms on this machine,
+    a tenth of what a full-tray simulation may spend at 500x real time, and
+    pickarm has nothing to finalise: every file it writes is closed and renamed
+    into place before ``main`` returns, and it registers no exit handlers.  So
+    the standard streams are flushed and the process ends with ``main``'s
+    status.  An exception ``main`` does not turn into a message (a bug) still
+    takes the normal way out, with its traceback.
+    """
+    try:
+        status = main()
+    except SystemExit as exc:            # argparse: --help, a usage error
+        status = _exit_status(exc.code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):    # a reader that went away (`| head`)
+            pass
+    os._exit(status)
+
+
+def _exit_status(code) -> int:
+    """The status ``SystemExit(code)`` gives, as the interpreter computes it."""
+    if code is None:
+        return 0
+    if isinstance(code, int):
+        return code & 0xFF
+    print(code, file=sys.stderr)
+    return 1
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

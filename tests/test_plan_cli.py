@@ -171,6 +171,32 @@ def test_subprocess_plan_succeeds():
     assert json.loads(proc.stdout)["totals"]["x_pulses"] == 2300
 
 
+def test_the_command_keeps_every_exit_status_and_all_its_output(tmp_path):
+    """The pickarm command ends without the interpreter's teardown
+    (runner.cli.entry): statuses and buffered output must be what main gives."""
+    cases = [(["--help"], 0, "usage: pickarm", ""),
+             (["plan", "--bogus"], 2, "", "unrecognized arguments: --bogus"),
+             (["plan", "--sections", "40"], 0, "trajectory 2", "pickarm: warning: move lift")]
+    for argv, status, out, err in cases:
+        proc = subprocess.run([*_pickarm(), *argv], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == status, proc.stderr
+        assert out in proc.stdout and err in proc.stderr and "Traceback" not in proc.stderr
+    full = subprocess.run([*_pickarm(), "plan", "--json"], capture_output=True, timeout=120).stdout
+    out = tmp_path / "plan.json"
+    with out.open("wb") as fh:                      # a file, fully buffered: flushed at the end
+        assert subprocess.run([*_pickarm(), "plan", "--json"], stdout=fh, timeout=120).returncode == 0
+    assert out.read_bytes() == full and json.loads(full)
+    head = subprocess.run(f"{' '.join(_pickarm())} plan --json | head -c 10", shell=True,
+                          capture_output=True, text=True, timeout=120)
+    assert head.stdout == full[:10].decode() and "Traceback" not in head.stderr
+
+
+def test_exit_status_of_a_system_exit():
+    from runner.cli import _exit_status
+    assert [_exit_status(c) for c in (None, 0, 2, 256 + 3)] == [0, 0, 2, 3]
+    assert _exit_status("a message") == 1
+
+
 def test_a_lengthened_move_says_so_under_its_time_law(capsys):
     """Trajectory 2 cruises at the speed limit; its whole pulses need the
     sections slightly longer than the law (codegen.pulses.time_scale)."""
