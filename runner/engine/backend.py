@@ -9,7 +9,6 @@ number of nanosecond ticks so that it never drifts.
 from __future__ import annotations
 
 import time as _time
-from operator import attrgetter
 from pathlib import Path
 
 from codegen.errors import PickarmError
@@ -17,11 +16,12 @@ from codegen.st_reader import read_tables
 
 from ..backend import PlcBackend, Value
 from .compile import SourceUnit
+from .image import InputWriter, output_reader
 from .parse import parse_text_cached
 from .program import CompiledProgram, IoPoint, build_program
 from .runtime import ScanFault
 from .tables import is_generated_table_file
-from .values import ELEMENTARY, f32, time_from_ns, wrap
+from .values import NS
 
 
 def load_sources(sources: list[Path]) -> tuple[list[SourceUnit], list, dict[str, bool]]:
@@ -46,39 +46,6 @@ def load_sources(sources: list[Path]) -> tuple[list[SourceUnit], list, dict[str,
     return units, tables, cached
 
 
-def _fast_setter(point: IoPoint):
-    """The store of one input signal: the common, well-typed case inline, the
-    rest through :func:`_coerce` (which also produces the error message)."""
-    t = ELEMENTARY[point.type]
-    if t.kind == "bool":
-        return lambda v: v if v.__class__ is bool else _coerce(point, v)
-    if t.kind in ("int", "bits"):
-        mask = (1 << t.bits) - 1
-        if t.signed and t.kind == "int":
-            half = 1 << (t.bits - 1)
-            return lambda v: ((v + half) & mask) - half if v.__class__ is int else _coerce(point, v)
-        return lambda v: v & mask if v.__class__ is int else _coerce(point, v)
-    return lambda v: _coerce(point, v)
-
-
-def _coerce(point: IoPoint, value: Value) -> Value:
-    """A value for a located variable, as a C store into its type would leave it."""
-    t = ELEMENTARY[point.type]
-    if t.kind == "bool":
-        if not isinstance(value, (bool, int)):
-            raise PickarmError(f"signal {point.name} is BOOL, got {value!r}")
-        return bool(value)
-    if t.kind in ("int", "bits"):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise PickarmError(f"signal {point.name} is {point.type}, got {value!r}")
-        return wrap(value, t.bits, t.signed and t.kind == "int")
-    if t.kind == "real":
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise PickarmError(f"signal {point.name} is {point.type}, got {value!r}")
-        return f32(float(value)) if t.bits == 32 else float(value)
-    raise PickarmError(f"signal {point.name}: unsupported type {point.type}")
-
-
 class EngineBackend(PlcBackend):
     """A soft PLC in Python: blark-parsed ST compiled to Python source."""
 
@@ -90,6 +57,7 @@ class EngineBackend(PlcBackend):
         self._ticks = 0
         self.load_seconds = 0.0
         self.cache_hits: dict[str, bool] = {}
+        self._write = self._read = _not_loaded   # the process image, once loaded
 
     # -- PlcBackend ------------------------------------------------------------
 
@@ -101,36 +69,27 @@ class EngineBackend(PlcBackend):
             raise PickarmError(f"scan time {scan_time_s} s is below one nanosecond")
         start = _time.perf_counter()
         units, tables, self.cache_hits = load_sources(sources)
-        self._program = build_program(units, tables)
-        io = self._program.io
-        self._setters = {n: (n.upper(), _fast_setter(p)) for n, p in io.items()
-                         if p.direction == "input"}
-        self._output_names = tuple(n for n, p in io.items() if p.direction == "output")
-        self._get_outputs = attrgetter(*(n.upper() for n in self._output_names)) \
-            if self._output_names else (lambda inst: ())
-        if len(self._output_names) == 1:  # attrgetter of one name returns the value itself
-            single = self._get_outputs
-            self._get_outputs = lambda inst: (single(inst),)
+        program = self._program = build_program(units, tables)
+        io = program.io
+        self._write = InputWriter(program.instance,
+                                  {n: p for n, p in io.items() if p.direction == "input"},
+                                  io, program.program.name)
+        self._read = output_reader(program.instance,
+                                   {n: p for n, p in io.items() if p.direction == "output"})
         self._tick_ns = tick_ns
         self._ticks = 0
         self.load_seconds = _time.perf_counter() - start
 
     def write_inputs(self, values: dict[str, Value]) -> None:
-        inst = self._loaded().instance
-        setters = self._setters
-        for name, value in values.items():
-            entry = setters.get(name)
-            if entry is None:
-                known = "an output" if name in self._program.io else "not a signal"
-                raise PickarmError(f"cannot write {name}: {known} of PROGRAM "
-                                   f"{self._program.program.name}")
-            setattr(inst, entry[0], entry[1](value))
+        self._write(values)
 
     def scan(self) -> None:
-        program = self._loaded()
-        program.clock.now = time_from_ns(self._ticks * self._tick_ns)
+        program = self._program
+        if program is None:
+            _not_loaded()
+        program.clock.now = divmod(self._ticks * self._tick_ns, NS)  # values.time_from_ns
         try:
-            program.scan()
+            program.body(program.instance)
         except ScanFault:
             raise
         except (ArithmeticError, RecursionError, ValueError, TypeError, IndexError) as exc:
@@ -139,7 +98,7 @@ class EngineBackend(PlcBackend):
         self._ticks += 1
 
     def read_outputs(self) -> dict[str, Value]:
-        return dict(zip(self._output_names, self._get_outputs(self._loaded().instance)))
+        return self._read()
 
     # -- beyond the interface ---------------------------------------------------
 
@@ -176,6 +135,11 @@ class EngineBackend(PlcBackend):
         setattr(obj, parts[-1].upper(), value)
 
     def _loaded(self) -> CompiledProgram:
-        if self._program is None:
-            raise PickarmError("engine: no program loaded (call load first)")
-        return self._program
+        program = self._program
+        if program is None:
+            _not_loaded()
+        return program
+
+
+def _not_loaded(*_args) -> None:
+    raise PickarmError("engine: no program loaded (call load first)")

@@ -9,12 +9,21 @@ operations, wrapping of 32/64-bit integers after every operation and of every
 integer on store, C division and MOD, matiec's TIME pairs.  Nothing is looked
 up by name at scan time.
 
+Where a call of a runtime helper costs more than its work, the same operation is
+written out inline (the scan is dominated by interpreter overhead per call):
+MAX/MIN of two and LIMIT with simple bounds, MOD by a positive constant, an
+integer to REAL within +-2**24 (exact there), OR of equalities with constants as
+one ``in``, R_TRIG/F_TRIG bodies, and the final float32 rounding of a store
+through the runtime's cell.  tests/test_engine_fastpath.py checks each form
+against the helper it replaces.
+
 A construct outside the subset is refused with ``FILE:LINE: unsupported ...``.
 """
 
 from __future__ import annotations
 
 import ast
+import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -52,6 +61,9 @@ class Expr:
     code: str
     type: Any
     clean: bool = True
+    # For ``x = c1 OR x = c2 ...`` (x a variable, c integer literals): (x, labels),
+    # so that the OR becomes one ``x in (c1, c2)``.
+    members_of: tuple[str, tuple[str, ...]] | None = None
 
 
 def _line(node) -> int | None:
@@ -365,6 +377,10 @@ class PouCompiler:
         self.path = path
         self.tmp = 0
         self.loop_depth = 0
+        # In an FB or PROGRAM body: the variables bound to Python locals ``v_<KEY>``
+        # (program.local_variables) and those of them the body used.
+        self.locals: frozenset[str] = frozenset()
+        self.used: set[str] = set()
 
     # -- helpers ---------------------------------------------------------------
 
@@ -387,7 +403,12 @@ class PouCompiler:
         return self.pou is not None and self.pou.kind == "FUNCTION"
 
     def var_code(self, var: VarDecl) -> str:
-        return f"v_{var.key}" if self.in_function else f"s.{var.key}"
+        if self.in_function:
+            return f"v_{var.key}"
+        if var.key in self.locals:
+            self.used.add(var.key)
+            return f"v_{var.key}"
+        return f"s.{var.key}"
 
     # -- conversion on store ---------------------------------------------------
 
@@ -478,7 +499,7 @@ class PouCompiler:
 
     def _e_ParenthesizedExpression(self, node) -> Expr:
         inner = self.expr(node.expr)
-        return Expr(f"({inner.code})", inner.type, inner.clean)
+        return Expr(f"({inner.code})", inner.type, inner.clean, inner.members_of)
 
     def _e_SimpleVariable(self, node) -> Expr:
         if node.dereferenced:
@@ -600,6 +621,10 @@ class PouCompiler:
     def _logical(self, node, op, left: Expr, right: Expr) -> Expr:
         lt, rt = left.type, right.type
         if lt is BOOL and rt is BOOL:
+            a, b = left.members_of, right.members_of
+            if op == "OR" and a is not None and b is not None and a[0] == b[0]:
+                labels = a[1] + b[1]
+                return Expr(f"({a[0]} in ({', '.join(labels)}))", BOOL, members_of=(a[0], labels))
             py = {"AND": "and", "OR": "or", "XOR": "!="}[op]
             return Expr(f"({left.code} {py} {right.code})", BOOL)
         t = self._common(node, lt, rt, op)
@@ -636,7 +661,11 @@ class PouCompiler:
         py = self._COMPARE[op]
         if isinstance(t, Elementary) and t.kind == "time":
             return Expr(f"(_tcmp({left.code}, {right.code}) {py} 0)", BOOL)
-        return Expr(f"({left.code} {py} {right.code})", BOOL)
+        members_of = None
+        if op == "=" and isinstance(t, Elementary) and t.kind in ("int", "bits") \
+                and _SIMPLE.fullmatch(left.code) and _is_int_literal(right.code):
+            members_of = (left.code, (right.code,))
+        return Expr(f"({left.code} {py} {right.code})", BOOL, members_of=members_of)
 
     def _arith(self, node, op, left: Expr, right: Expr) -> Expr:
         lt, rt = left.type, right.type
@@ -677,6 +706,9 @@ class PouCompiler:
             return Expr(f"({a} {'//' if op == '/' else '%'} {b})", t, left.clean)
         if op == "/":
             text = f"_idiv({a}, {b}, {self.where(node)!r})"
+        elif op == "MOD" and positive_literal:  # values.c_mod inline: the sign of a
+            first, again = _once(self, a)
+            text = f"({again} % {b} if {first} >= 0 else -(-{again} % {b}))"
         elif op == "MOD":
             text = f"_imod({a}, {b})"
         else:
@@ -770,6 +802,11 @@ class PouCompiler:
             return Expr(wrapper_source(dst).format(f"int({a})" if sk == "bool" else a), dst)
         if sk in ints and dk == "bool":
             return Expr(f"({a} != 0)", BOOL)
+        if sk in ints and dk == "real" and dst.bits == 32:
+            # within +-2**24 every integer is a float32: only beyond it round
+            first, again = _once(self, a)
+            return Expr(f"({again} + 0.0 if -16777216 <= {first} <= 16777216 "
+                        f"else _f32(float({again})))", dst)
         if sk in ints + ("bool",) and dk == "real":
             return Expr(f"_f32(float({a}))" if dst.bits == 32 else f"float({a})", dst)
         if sk == "real" and dk in ints:
@@ -892,12 +929,23 @@ class PouCompiler:
                     return
         value = self.expr(stmt.expression)
         if is_scalar(target.type):
-            out.line(f"{target.code} = {self.convert(value, target.type, stmt)}")
+            self.store(out, target.code, self.convert(value, target.type, stmt))
         else:
             if not same_type(value.type, target.type):
                 raise self.fail(stmt, f"type mismatch: cannot assign {value.type} "
                                       f"to {target.type}")
             out.line(f"_assign({target.code}, {value.code})")
+
+    @staticmethod
+    def store(out: Emitter, target: str, value: str) -> None:
+        """``target = value``; a value rounded to float32 last is rounded in the
+        runtime's cell by two statements instead of a call of ``_f32``."""
+        inner = _f32_operand(value)
+        if inner is None:
+            out.line(f"{target} = {value}")
+        else:
+            out.line(f"_F32[0] = {inner}")
+            out.line(f"{target} = _F32[0]")
 
     def _function_outputs(self, fn: PouType) -> list[VarDecl]:
         return [v for v in fn.vars.values()
@@ -958,8 +1006,10 @@ class PouCompiler:
 
     def _call_block(self, out: Emitter, stmt, var: VarDecl) -> None:
         fb: PouType = var.type
-        inst = self.temp()
-        out.line(f"{inst} = {self.var_code(var)}")
+        inst = self.var_code(var)
+        if not inst.startswith("v_"):
+            inst = self.temp()
+            out.line(f"{inst} = {self.var_code(var)}")
         copy_back = []
         positional = 0
         params = fb.params
@@ -991,7 +1041,11 @@ class PouCompiler:
                 out.line(f"{inst}.{param.key} = {self.convert(value, param.type, stmt, 'pass')}")
                 if param.section == "in_out":
                     copy_back.append((param, p.value))
-        out.line(f"B_{fb.key}({inst})")
+        if fb.native and fb.key in stdlib.INLINE_BODIES:
+            for line in stdlib.INLINE_BODIES[fb.key]:
+                out.line(line.format(s=inst))
+        else:
+            out.line(f"B_{fb.key}({inst})")
         for param, target_node in copy_back:
             dst = self.target(target_node)
             value = Expr(f"{inst}.{param.key}", param.type)
@@ -1031,13 +1085,16 @@ class PouCompiler:
         out.line(f"{var} = {sel.code}")
         keyword = "if"
         for case in stmt.cases:
-            tests = []
+            tests, labels = [], []
             for match in case.matches:
                 if isinstance(match, tf.PartialSubrange):
                     lo, hi = self._case_label(match.start, sel), self._case_label(match.stop, sel)
                     tests.append(f"{lo} <= {var} <= {hi}")
                 else:
-                    tests.append(f"{var} == {self._case_label(match, sel)}")
+                    labels.append(self._case_label(match, sel))
+                    tests.append(f"{var} == {labels[-1]}")
+            if len(labels) > 1 and len(labels) == len(tests):  # one test of a constant tuple
+                tests = [f"{var} in ({', '.join(labels)})"]
             out.line(f"{keyword} {' or '.join(tests)}:")
             self._block(out, case.statements)
             keyword = "elif"
@@ -1119,6 +1176,25 @@ class PouCompiler:
         return "return r_"
 
 
+def _f32_operand(code: str) -> str | None:
+    """``X`` when ``code`` is exactly one call ``_f32(X)``, else None."""
+    if not code.startswith("_f32("):
+        return None
+    call = ast.parse(code, mode="eval").body
+    if isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id == "_f32" \
+            and len(call.args) == 1 and not call.keywords:
+        return ast.get_source_segment(code, call.args[0])
+    return None
+
+
+def _is_int_literal(code: str) -> bool:
+    try:
+        value = ast.literal_eval(code)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        return False
+    return type(value) is int
+
+
 def _is_literal(code: str) -> bool:
     try:
         ast.literal_eval(code)
@@ -1168,12 +1244,32 @@ def _numeric_common(c: PouCompiler, node, args: list[Expr], name: str) -> Elemen
     return t
 
 
+_SIMPLE = re.compile(r"[A-Za-z_][A-Za-z_0-9]*(\.[A-Za-z_][A-Za-z_0-9]*)*")
+
+
+def _simple(code: str) -> bool:
+    """A variable, a member or a literal: free of effects, cheap to evaluate twice."""
+    return _SIMPLE.fullmatch(code) is not None or _is_literal(code)
+
+
+def _once(c: PouCompiler, code: str) -> tuple[str, str]:
+    """(first use, later uses) of an operand: a walrus-bound temporary unless simple."""
+    if _simple(code):
+        return code, code
+    tmp = c.temp()
+    return f"({tmp} := {code})", tmp
+
+
 def _extreme(name: str, helper: str) -> Callable:
     def handler(c: PouCompiler, node, args: list[Expr]) -> Expr:
         if len(args) < 2:
             raise c.fail(node, f"{name} needs at least two arguments")
         t = _numeric_common(c, node, args, name)
         conv = [c.convert(a, t, node, "pass") for a in args]
+        if t.kind != "time" and len(conv) == 2:
+            # runtime._max/_min of two, inline: op1 = tmp if op1 < tmp else op1
+            (a, a2), (b, b2) = _once(c, conv[0]), _once(c, conv[1])
+            return Expr(f"({b2} if {a} {'<' if helper == 'max' else '>'} {b} else {a2})", t)
         prefix = "_t" if t.kind == "time" else "_"
         return Expr(f"{prefix}{helper}({', '.join(conv)})", t)
     return handler
@@ -1184,6 +1280,11 @@ def _limit(c: PouCompiler, node, args: list[Expr]) -> Expr:
         raise c.fail(node, "LIMIT needs (MN, IN, MX)")
     t = _numeric_common(c, node, args, "LIMIT")
     conv = [c.convert(a, t, node, "pass") for a in args]
+    mn, x, mx = conv
+    if t.kind != "time" and _simple(mn) and _simple(mx):
+        # runtime._limit inline; IN is evaluated before MN, which has no effects
+        first, again = _once(c, x)
+        return Expr(f"(({again} if {again} < {mx} else {mx}) if {first} > {mn} else {mn})", t)
     prefix = "_t" if t.kind == "time" else "_"
     return Expr(f"{prefix}limit({', '.join(conv)})", t)
 

@@ -38,11 +38,15 @@ class IoPoint:
 class CompiledProgram:
     program: PouType
     instance: object
-    scan: Callable[[], None]
+    body: Callable[[object], None]   # B_<PROGRAM>, called with the instance once per scan
     clock: stdlib.Clock
     io: dict[str, IoPoint]
     source: str
     origins: list[str | None]
+
+    def scan(self) -> None:
+        """One run of the program body (the backend sets the clock first)."""
+        self.body(self.instance)
 
     def st_location(self, tb) -> str | None:
         """The ST file:line of the innermost generated frame of a traceback."""
@@ -124,16 +128,30 @@ class ModuleBuilder:
         else:
             members = list(pou.vars.values())
             self._class(f"C_{pou.key}", members, comp)
-            out = self.out
-            out.line(f"def B_{pou.key}(s):")
-            out.depth += 1
-            for var in members:  # matiec re-initialises VAR_TEMP at every call
-                if var.section == "temp":
-                    out.origin = f"{pou.file}:{var.line}" if var.line else None
-                    out.line(f"s.{var.key} = {comp.init_code(var.type, var.init)}")
-            comp.statements(out, pou.node.body)
-            out.depth -= 1
-            out.line("")
+            self._body(pou, comp, members)
+
+    def _body(self, pou: PouType, comp: PouCompiler, members: list[VarDecl]) -> None:
+        """``B_<NAME>(s)``: VAR_TEMP initialised, then the aggregates the body
+        uses bound to locals (:func:`local_variables`), then the statements."""
+        comp.locals = local_variables(pou)
+        body = Emitter()
+        body.depth = 1
+        comp.statements(body, pou.node.body)
+        out = self.out
+        out.line(f"def B_{pou.key}(s):")
+        out.depth += 1
+        for var in members:  # matiec re-initialises VAR_TEMP at every call
+            if var.section == "temp":
+                out.origin = f"{pou.file}:{var.line}" if var.line else None
+                out.line(f"s.{var.key} = {comp.init_code(var.type, var.init)}")
+        out.origin = None
+        for var in members:
+            if var.key in comp.used:
+                out.line(f"v_{var.key} = s.{var.key}")
+        out.depth -= 1
+        out.lines += body.lines
+        out.origins += body.origins
+        out.line("")
 
     def _scan_calls(self, pou: PouType) -> None:
         """Emit the FUNCTIONs a body calls before it (they are module globals anyway)."""
@@ -160,6 +178,53 @@ class ModuleBuilder:
         out.line(comp.return_text())
         out.depth -= 1
         out.line("")
+
+
+#: An aggregate used only inside nested statements is bound to a local when
+#: named at least this often: a local costs one load on every call, taken or not.
+NESTED_USES = 4
+
+
+def local_variables(pou: PouType) -> frozenset[str]:
+    """The variables of an FB or PROGRAM body bound to Python locals: the arrays,
+    structures and FB instances that a top-level statement names, or that the
+    body names NESTED_USES times or more.  The body never rebinds an aggregate
+    (a store into one copies in place; only a caller binds a VAR_IN_OUT), so the
+    local is the attribute's object for the whole call and needs no store back.
+    Scalars stay attributes: measured, loading them on entry and storing them
+    on exit costs more than their accesses save."""
+    uses = _name_uses(pou.node.body)
+    return frozenset(v.key for v in pou.vars.values() if not is_scalar(v.type)
+                     and v.key in uses and (uses[v.key][1] or uses[v.key][0] >= NESTED_USES))
+
+
+def _name_uses(body) -> dict[str, tuple[int, bool]]:
+    """Per simple name under a body (upper-cased): how often it occurs, and
+    whether it occurs outside the statement lists nested in the top-level
+    statements (in the part every call evaluates, such as an IF's condition)."""
+    from blark import transform as tf
+    uses: dict[str, tuple[int, bool]] = {}
+
+    def walk(obj, top: bool, depth: int = 0) -> None:
+        if depth > 200:
+            return
+        if isinstance(obj, tf.SimpleVariable):
+            key = str(obj.name).upper()
+            count, seen_top = uses.get(key, (0, False))
+            uses[key] = (count + 1, seen_top or top)
+        if isinstance(obj, tf.StatementList):
+            top = False
+        if isinstance(obj, list):
+            for x in obj:
+                walk(x, top, depth + 1)
+        elif hasattr(obj, "__dataclass_fields__"):
+            for name in obj.__dataclass_fields__:
+                if name != "meta":
+                    walk(getattr(obj, name), top, depth + 1)
+
+    for stmt in (body.statements if body is not None else []):
+        walk(stmt, True)
+    return uses
 
 
 def _called_names(node) -> set[str]:
@@ -231,5 +296,5 @@ def build_program(units: list[SourceUnit], tables: list[tuple[str, GeneratedTabl
     exec(code, namespace)
     instance = namespace[f"C_{key}"]()
     body = namespace[f"B_{key}"]
-    return CompiledProgram(program, instance, lambda: body(instance), clock,
+    return CompiledProgram(program, instance, body, clock,
                            _io_points(program), source, list(builder.out.origins))

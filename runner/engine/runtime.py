@@ -6,6 +6,7 @@ Each mirrors one C construct of matiec's output; ``values.py`` explains why.
 from __future__ import annotations
 
 import math
+from array import array
 
 from codegen.errors import PickarmError
 
@@ -105,11 +106,12 @@ def _assign(dst, src) -> None:
     """Copy ``src`` into ``dst`` in place, so references held to ``dst``
     (VAR_IN_OUT bindings) see the new contents."""
     if isinstance(dst, list):
-        for i, value in enumerate(src):
-            if isinstance(value, list) or hasattr(value, "__slots__"):
-                _assign(dst[i], value)
-            else:
-                dst[i] = value
+        # arrays are homogeneous: the first element tells scalars from aggregates
+        if src and (isinstance(src[0], list) or hasattr(src[0], "__slots__")):
+            for into, value in zip(dst, src):
+                _assign(into, value)
+        else:
+            dst[:] = src  # same bounds (checked at compile time): the length is kept
         return
     for name in dst.__slots__:
         value = getattr(src, name)
@@ -125,9 +127,10 @@ def _init(obj, **members):
     return obj
 
 
-#: What the generated module sees.
+#: What the generated module sees.  ``_F32`` is the cell of ``compile.store``'s
+#: inline float32 rounding (a store into an array of C floats rounds as f32 does).
 NAMESPACE = {
-    "_f32": f32, "_oob": _oob, "_idiv": _idiv, "_imod": c_mod, "_fdiv": _fdiv,
+    "_f32": f32, "_F32": array("f", [0.0]), "_oob": _oob, "_idiv": _idiv, "_imod": c_mod, "_fdiv": _fdiv,
     "_sqrt": _sqrt, "_max": _max, "_min": _min, "_limit": _limit,
     "_tmax": _tmax, "_tmin": _tmin, "_tlimit": _tlimit,
     "_tmul": time_mul, "_tdiv": time_div, "_tadd": time_add, "_tsub": time_sub,

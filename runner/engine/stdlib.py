@@ -74,6 +74,15 @@ def _f_trig(s) -> None:
     s.M = nclk
 
 
+#: Native FBs the compiler expands at the call site instead of calling their
+#: body: the body's statements with ``{s}`` for the instance.  They must have
+#: the effect of the functions above (tests/test_engine_fastpath.py checks it).
+INLINE_BODIES: dict[str, tuple[str, ...]] = {
+    "R_TRIG": ("{s}.Q = {s}.CLK and not {s}.M", "{s}.M = {s}.CLK"),
+    "F_TRIG": ("{s}.Q = not {s}.CLK and not {s}.M", "{s}.M = not {s}.CLK"),
+}
+
+
 def _sr(s) -> None:
     s.Q1 = s.S1 or (not s.R and s.Q1)
 

@@ -86,12 +86,19 @@ def wrap(value: int, bits: int, signed: bool) -> int:
 
 
 def wrapper_source(t: Elementary) -> str | None:
-    """A Python expression template (``{}`` for the operand) storing into ``t``."""
+    """A Python expression template (``{}`` for the operand) storing into ``t``.
+
+    A signed value is tested against its range and wrapped (``_wrap``) only
+    outside it: two comparisons are cheaper than the three operations of the
+    modular form, and the value is nearly always in range.  Every such test
+    binds the one name ``_w``, which is safe when nested: an inner test is done
+    with ``_w`` before the outer binds it, and the outer reads it at once."""
     if t.kind == "int" and t.bits:
         mask = (1 << t.bits) - 1
         if t.signed:
             half = 1 << (t.bits - 1)
-            return f"((({{}}) + {half} & {mask}) - {half})"
+            return (f"(_w if {-half} <= (_w := ({{}})) <= {half - 1} "
+                    f"else _wrap(_w, {t.bits}, True))")
         return f"(({{}}) & {mask})"
     if t.kind == "bits":
         return f"(({{}}) & {(1 << t.bits) - 1})"
