@@ -33,7 +33,7 @@ from .fit import fit_polynomial, poly_derivative, poly_eval
 from .pulses import (STILL, AxisLaw, PaperSection, check_frequencies, exact_move_table,
                      paper_move_table, paper_sections)
 from .sections import midpoint_speeds, section_boundaries, section_durations, section_midpoints
-from .table import CycleTables, MoveTable
+from .table import CycleTables, MoveTable, moving_runs
 from .timelaw import MotionProfile, trapezoid_profile
 from .timing import TimingModel, timing_model
 
@@ -361,8 +361,8 @@ def mid_move_stops(segments) -> list[tuple[int, int]]:
     """Runs of zero-pulse sections between moving sections of one axis, as
     1-based ``(first, last)`` section numbers: where its motor stops and
     restarts within the move (a late start or an early stop is not one)."""
-    moving = [k for k, s in enumerate(segments, 1) if s.pulses > 0]
-    return [(a + 1, b - 1) for a, b in zip(moving, moving[1:]) if b > a + 1]
+    runs = moving_runs(segments)
+    return [(a[1] + 1, b[0] - 1) for a, b in zip(runs, runs[1:])]
 
 
 #: The PLC queues one section ahead and the pulse output takes at most one

@@ -35,6 +35,19 @@ class Segment:
         return self.pulses if self.forward else -self.pulses
 
 
+def moving_runs(segments) -> list[tuple[int, int]]:
+    """The runs of consecutive sections with pulses of one axis, as 1-based
+    ``(first, last)`` section numbers: its motor starts once per run."""
+    runs: list[tuple[int, int]] = []
+    for k, s in enumerate(segments, 1):
+        if s.pulses > 0:
+            if runs and runs[-1][1] == k - 1:
+                runs[-1] = (runs[-1][0], k)
+            else:
+                runs.append((k, k))
+    return runs
+
+
 @dataclass(frozen=True)
 class AxisTable:
     """The sections of one axis of one move."""

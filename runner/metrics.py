@@ -59,7 +59,7 @@ from itertools import accumulate
 from operator import itemgetter, mul
 from typing import Callable, Iterator
 
-from codegen.table import MoveTable
+from codegen.table import MoveTable, moving_runs
 
 from .pto import PulseTrainLog
 
@@ -389,12 +389,7 @@ def first_reaching(axis: AxisPulses, i0: int, i1: int, thresholds_m: list[float]
 
 def table_start_stops(segments) -> int:
     """Start-stops a table predicts for one axis: runs of non-zero sections."""
-    runs, moving = 0, False
-    for s in segments:
-        if s.pulses > 0 and not moving:
-            runs += 1
-        moving = s.pulses > 0
-    return runs
+    return len(moving_runs(segments))
 
 
 @dataclass(frozen=True)

@@ -244,6 +244,9 @@ def test_mid_move_stops_are_the_gaps_between_moving_sections():
     assert mid_move_stops(_segs([0, 0, 4, 5, 0, 0])) == []            # late start, early stop
     assert mid_move_stops(_segs([0] * 5)) == []
     assert mid_move_stops(_segs([2, 0, 0, 2, 0, 1, 0])) == [(2, 3), (5, 5)]
+    from codegen.table import moving_runs
+    assert moving_runs(_segs([0, 2, 3, 0, 0, 2, 0, 1])) == [(2, 3), (6, 6), (8, 8)]
+    assert moving_runs(_segs([0, 0])) == []
 
 
 def test_apex_sections_without_pulses_are_warned_about():

@@ -21,7 +21,7 @@ from .parse import parse_text_cached
 from .program import CompiledProgram, IoPoint, build_program
 from .runtime import ScanFault
 from .tables import is_generated_table_file
-from .values import NS
+from .values import time_from_ns
 
 
 def load_sources(sources: list[Path]) -> tuple[list[SourceUnit], list, dict[str, bool]]:
@@ -87,7 +87,7 @@ class EngineBackend(PlcBackend):
         program = self._program
         if program is None:
             _not_loaded()
-        program.clock.now = divmod(self._ticks * self._tick_ns, NS)  # values.time_from_ns
+        program.clock.now = time_from_ns(self._ticks * self._tick_ns)
         try:
             program.body(program.instance)
         except ScanFault:

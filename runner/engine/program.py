@@ -44,10 +44,6 @@ class CompiledProgram:
     source: str
     origins: list[str | None]
 
-    def scan(self) -> None:
-        """One run of the program body (the backend sets the clock first)."""
-        self.body(self.instance)
-
     def st_location(self, tb) -> str | None:
         """The ST file:line of the innermost generated frame of a traceback."""
         where = None
