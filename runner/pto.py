@@ -29,6 +29,10 @@ import math
 from dataclasses import dataclass, field
 
 UDINT_MOD = 1 << 32
+#: A pulse due within this many seconds of an interval's end belongs to that
+#: interval: the closed form's rounding must not push it into the next scan,
+#: where the PLC may already have written other registers.
+BOUNDARY_S = 1e-12
 
 
 @dataclass
@@ -133,7 +137,7 @@ class PulseOutput:
             if not self._emitting:
                 self._start(t0)
             span = self._phase + f * dt
-            avail = int(span)                      # floor: span >= 0
+            avail = int(span + f * BOUNDARY_S)     # floor: span >= 0
             if avail < remaining:
                 b = self._burst
                 if b is not None and not self._lose and b[3] == (1 if forward else -1):
@@ -176,7 +180,7 @@ class PulseOutput:
         if not self._emitting:
             self._start(t_switch)
         span = f * (t_end - t_switch)
-        n = min(math.floor(span), left)
+        n = min(math.floor(span + f * BOUNDARY_S), left)
         self._emit(t_switch + 1.0 / f, f, n, next_forward, merge=False)
         if n == left:
             self._emitting = self.running = False

@@ -211,3 +211,26 @@ def test_closed_form_matches_pulse_by_pulse_reference(seq):
     got, _ = pto.log.pulse_times()
     assert pto.count == count and pto.position == pos
     np.testing.assert_allclose(got, times, atol=1e-9)
+
+
+def test_a_pulse_due_at_an_interval_end_belongs_to_that_interval():
+    """Found by the property test above: at 2000 Hz then 1200 Hz queued, the
+    last queued pulse is due exactly at the end of a 3 ms interval that starts
+    at 18 ms, where the closed form's rounding put it into the next interval;
+    there, other registers (the direction) applied to it."""
+    idle = dict(enable=True, freq=0.0, forward=False, preset=0, next_freq=0.0,
+                next_forward=False, next_count=0, next_valid=False)
+    last = dict(enable=True, freq=2500.0, forward=False, preset=1, next_freq=1200.0,
+                next_forward=False, next_count=3, next_valid=True)
+    turn = dict(last, preset=8, next_forward=True)
+    for seq in ([idle] * 6 + [last],
+                [idle, dict(idle, freq=517.84, preset=1), dict(idle, freq=2500.0, preset=7), turn,
+                 dict(idle, freq=150.0, preset=11)]):
+        intervals = [(k * DT * 3, DT * 3, r) for k, r in enumerate(seq)]
+        pto = PulseOutput(2000.0)
+        for t0, dt, r in intervals:
+            pto.apply(t0, dt, **r)
+        count, pos, times = reference(intervals, 2000.0)
+        got, _ = pto.log.pulse_times()
+        assert pto.count == count and pto.position == pos
+        np.testing.assert_allclose(got, times, atol=1e-9)

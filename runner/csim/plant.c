@@ -11,6 +11,8 @@
 #include "plant.h"
 
 #define UDINT_MOD (((int64_t)1) << 32)
+/* pto.py BOUNDARY_S: a pulse due this close to an interval's end belongs to it */
+#define PA_BOUNDARY_S 1e-12
 
 /* ---------------------------------------------------------------- growable logs */
 
@@ -130,7 +132,7 @@ static void take_queue(pa_pto *p, double t_switch, double t_end, int64_t preset,
     }
     if (!p->emitting) start(p, t_switch);
     double span = f * (t_end - t_switch);
-    int64_t n = (int64_t)floor(span);
+    int64_t n = (int64_t)floor(span + f * PA_BOUNDARY_S);
     if (left < n) n = left;
     emit(p, t_switch + 1.0 / f, f, n, next_forward, 0);
     if (n == left) {
@@ -192,7 +194,7 @@ void pa_pto_apply(pa_pto *p, double t0, double dt, const pa_registers *r) {
     if (remaining > 0) {
         if (!p->emitting) start(p, t0);
         double span = p->phase + f * dt;
-        int64_t avail = (int64_t)span;             /* floor: span >= 0 */
+        int64_t avail = (int64_t)(span + f * PA_BOUNDARY_S);   /* floor: span >= 0 */
         if (avail < remaining) {
             int64_t step = forward ? 1 : -1;
             if (p->burst >= 0 && !p->lose && p->bursts.v[p->burst].step == step) {
