@@ -104,6 +104,7 @@ VAR_INPUT
     YPtoStatus    : PA_PTO_STATUS;
     RowsRequest   : INT;     (* rows to run, 1..Params.Rows; 0 = a full tray *)
     TrayTimeoutUs : UDINT := 5000000;  (* longest tray advance before a fault *)
+    LinkFault     : WORD;    (* a link supervision's fault now present (PA_HostLink.Cause), 0 = none *)
     (* Kept between calls: give it once, before the first Execute edge (an
        FB's inputs hold their last value), not every scan. *)
     Tables        : PA_CYCLE_TABLES;
@@ -183,6 +184,8 @@ ELSIF NOT XLimitOk THEN
     Cause := ERR_XLIMIT;
 ELSIF NOT YLimitOk THEN
     Cause := ERR_YLIMIT;
+ELSIF LinkFault <> 16#0000 THEN
+    Cause := LinkFault;
 END_IF;
 IF Cause <> 16#0000 AND NOT Error THEN
     NewFault := Cause;

@@ -19,6 +19,26 @@ VAR
     XCount      AT %ID1 : UDINT;    (* X pulses since XEnable rose *)
     YCount      AT %ID2 : UDINT;    (* Y pulses since YEnable rose *)
     RowsRequest AT %IW3 : INT;      (* rows to run; 0 = a full tray *)
+    (* CAN: what the CAN stack delivers (plc/can/pickarm.dbc, runner/can) *)
+    HostStart       AT %IX2.0 : BOOL;   (* PA_Command: the newest command frame's bits *)
+    HostStop        AT %IX2.1 : BOOL;
+    HostReset       AT %IX2.2 : BOOL;
+    HostRemoteStop  AT %IX2.3 : BOOL;
+    Drives402       AT %IX2.4 : BOOL;   (* the axes are CiA 402 drives on the drive bus *)
+    XDriveLost      AT %IX2.5 : BOOL;   (* X drive's heartbeat missed its consumer time *)
+    YDriveLost      AT %IX2.6 : BOOL;
+    HostRows        AT %IW20 : INT;     (* PA_Command: rows to run; 0 = a full tray *)
+    HostCounter     AT %IW21 : UINT;    (* PA_Command: rolling counter, 0..15 *)
+    HostFrames      AT %IW22 : UINT;    (* command frames delivered so far *)
+    CanBusState     AT %IW23 : INT;     (* 0 error active, 1 error passive, 2 bus-off *)
+    CanRxRejected   AT %IW24 : UINT;    (* frames of the DBC refused (wrong DLC) so far *)
+    CanRxUnknown    AT %IW25 : UINT;    (* frames of unknown identifiers ignored so far *)
+    XDriveStatus    AT %IW26 : WORD;    (* X drive's statusword 0x6041 *)
+    YDriveStatus    AT %IW27 : WORD;
+    XDriveActual    AT %ID20 : DINT;    (* X drive's position actual 0x6064, pulses from power-up *)
+    YDriveActual    AT %ID21 : DINT;
+    XDriveFollowing AT %ID22 : DINT;    (* X drive's following error actual 0x60F4, pulses *)
+    YDriveFollowing AT %ID23 : DINT;
 END_VAR
 VAR
     XEnable     AT %QX0.0 : BOOL;
@@ -46,6 +66,22 @@ VAR
     SectionNo   AT %QW10 : INT;     (* section now playing, 0 when idle *)
     ErrorID     AT %QW11 : WORD;    (* latched fault code, plc/README.md *)
     RowNo       AT %QW12 : INT;     (* row now being handled *)
+    (* CAN: what the CAN stack sends (plc/can/pickarm.dbc) *)
+    HostOk          AT %QX2.0 : BOOL;   (* no host timeout *)
+    XDriveReset     AT %QX2.1 : BOOL;   (* ask the drive master for a fault reset *)
+    YDriveReset     AT %QX2.2 : BOOL;
+    StatusStepNo    AT %QW20 : INT;     (* PA_PickSequence.StepNo *)
+    StatusState     AT %QW21 : INT;     (* PA_SeqState: 0 idle, 1 running, 2 done, 3 halted, 4 fault *)
+    StatusRowsDone  AT %QW22 : INT;     (* rows finished in this run *)
+    LinkCause       AT %QW23 : WORD;    (* PA_HostLink.Cause: the link fault now present *)
+    LinkCmdLost     AT %QW24 : UINT;    (* command frames missed *)
+    LinkCmdDuplicates AT %QW25 : UINT;  (* command frames repeated, ignored *)
+    StatusXPos      AT %QD20 : DINT;    (* X pulses from home, PA_PickSequence.XPos *)
+    StatusYPos      AT %QD21 : DINT;
+    DiagXFollowing  AT %QD22 : DINT;    (* X following error, pulses (CiA 402 drives) *)
+    DiagYFollowing  AT %QD23 : DINT;
+    DiagXStepsLost  AT %QD24 : DINT;    (* X pulses played minus the drive's position at standstill *)
+    DiagYStepsLost  AT %QD25 : DINT;
 END_VAR
 VAR
     Loaded     : BOOL;
@@ -54,6 +90,7 @@ VAR
     XPtoStatus : PA_PTO_STATUS;
     YPtoStatus : PA_PTO_STATUS;
     Seq        : PA_PickSequence;
+    Link       : PA_HostLink;
 END_VAR
 
 (* First scan: fill the tables.  Each call stands first in its AND so that
@@ -72,10 +109,20 @@ XPtoStatus.Count := XCount;
 XPtoStatus.Running := XRunning;
 YPtoStatus.Count := YCount;
 YPtoStatus.Running := YRunning;
-Seq(Execute := Start, Stop := Stop, Reset := Reset,
+(* The push buttons and a host's command frame, merged by the host link,
+   whose supervision is one more cause of the sequence's faults. *)
+Link(Execute := TRUE, Reset := Reset, LocalStart := Start, LocalStop := Stop,
+     LocalRows := RowsRequest, ScanUs := Params.ScanUs,
+     HostStart := HostStart, HostStop := HostStop, HostReset := HostReset,
+     HostRemoteStop := HostRemoteStop, HostRows := HostRows, HostCounter := HostCounter,
+     HostFrames := HostFrames, BusOff := CanBusState = 2, Drives402 := Drives402,
+     XDriveStatus := XDriveStatus, YDriveStatus := YDriveStatus,
+     XDriveLost := XDriveLost, YDriveLost := YDriveLost,
+     SeqStepNo := Seq.StepNo, SeqTrayAdvance := Seq.TrayAdvance, TrayDone := TrayDone);
+Seq(Execute := Link.StartCmd, Stop := Link.StopCmd, Reset := Link.ResetCmd,
     EStopOk := EStopOk, XLimitOk := XLimitOk, YLimitOk := YLimitOk, TrayDone := TrayDone,
     XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus,
-    RowsRequest := RowsRequest, Params := Params);
+    RowsRequest := Link.RowsCmd, LinkFault := Link.Cause, Params := Params);
 
 (* The located outputs are elementary: the registers' members one by one. *)
 XEnable := Seq.XPto.Enable;
@@ -103,4 +150,24 @@ MoveId := PA_MoveId(SeqMove := Seq.CurrentMove);
 SectionNo := Seq.SectionNo;
 ErrorID := Seq.ErrorID;
 RowNo := Seq.RowNo;
+HostOk := Link.HostOk;
+XDriveReset := Link.XDriveReset;
+YDriveReset := Link.YDriveReset;
+StatusStepNo := Seq.StepNo;
+StatusState := PA_SeqState(Busy := Seq.Busy, Done := Seq.Done, Error := Seq.Error, StepNo := Seq.StepNo);
+StatusRowsDone := Link.RowsDone;
+LinkCause := Link.Cause;
+LinkCmdLost := Link.CmdLost;
+LinkCmdDuplicates := Link.CmdDuplicates;
+StatusXPos := Seq.XPos;
+StatusYPos := Seq.YPos;
+DiagXFollowing := XDriveFollowing;
+DiagYFollowing := YDriveFollowing;
+(* steps lost: what the PLC played against where the drive is, once the axis stands *)
+IF Drives402 AND NOT XRunning THEN
+    DiagXStepsLost := Seq.XPos - XDriveActual;
+END_IF;
+IF Drives402 AND NOT YRunning THEN
+    DiagYStepsLost := Seq.YPos - YDriveActual;
+END_IF;
 END_PROGRAM
