@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,6 +32,12 @@ METHODS = ("exact", "paper", "blended")
 #: Chopper models of the stepper drive (``drive.chopper``): the cycle-averaged
 #: bridge, or the switching hysteresis bridge (runner.plant.stepper).
 CHOPPERS = ("averaged", "hysteresis")
+
+#: python-can's own interfaces (python-can 4.6.1, ``can.interfaces.BACKENDS``;
+#: tests/can check the list against the installed package): ``[can] interface``.
+CAN_INTERFACES = ("canalystii", "cantact", "etas", "gs_usb", "iscan", "ixxat", "kvaser", "neousys",
+                  "neovi", "nican", "nixnet", "pcan", "robotell", "seeedstudio", "serial", "slcan",
+                  "socketcan", "socketcand", "systec", "udp_multicast", "usb2can", "vector", "virtual")
 
 #: The axes that have a ``[load.<axis>]`` section.
 LOAD_AXES = ("x", "y")
@@ -77,6 +84,29 @@ def _key(low: float, high: float, unit: str = "", *, low_open: bool = False,
 def _choice(choices: tuple[str, ...]) -> Any:
     """A string configuration key that takes one of ``choices``."""
     return field(metadata={"choices": choices})
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """The text a free string key may hold (a name of the user's hardware,
+    such as a CAN channel): ``regex`` must match all of it."""
+
+    regex: str
+    describe: str
+
+    def contains(self, text: str) -> bool:
+        return re.fullmatch(self.regex, text) is not None
+
+
+def _text(regex: str, describe: str) -> Any:
+    """A free string configuration key whose whole value matches ``regex``."""
+    return field(metadata={"pattern": Pattern(regex, describe)})
+
+
+#: A CAN channel as python-can's interfaces name them (can0, PCAN_USBBUS1, 0, a
+#: virtual channel's name, a serial device such as /dev/ttyACM0@115200).
+def _channel() -> Any:
+    return _text(r"[A-Za-z0-9_.:/@-]{1,64}", "1-64 letters, digits or _.:/@-")
 
 
 @dataclass(frozen=True)
@@ -190,6 +220,22 @@ class Simulation:
 
 
 @dataclass(frozen=True)
+class Can:
+    """The CAN buses of the soft PLC (runner/can): the host's bus (the
+    implement bus of plc/can/pickarm.dbc) and the CiA 402 drives' bus, which
+    is a bus of its own because a SYNC cycle of two drives does not fit 250
+    kbit/s (docs/architecture.md, "CAN")."""
+
+    interface: str = _choice(CAN_INTERFACES)
+    channel: str = _channel()
+    bitrate: int = _key(10_000, 1_000_000, "bit/s")
+    drive_interface: str = _choice(CAN_INTERFACES)
+    drive_channel: str = _channel()
+    drive_bitrate: int = _key(10_000, 1_000_000, "bit/s")
+    sync_period_s: float = _key(2.5e-4, 0.1, "s")
+
+
+@dataclass(frozen=True)
 class Config:
     geometry: Geometry
     motion: Motion
@@ -199,6 +245,7 @@ class Config:
     simulation: Simulation
     motor: Motor
     load: Load
+    can: Can
 
     @property
     def steps_per_m(self) -> float:
@@ -217,7 +264,7 @@ class Config:
 
 _SECTION_TYPES = {"geometry": Geometry, "motion": Motion, "drive": Drive,
                   "planning": Planning, "plc": Plc, "simulation": Simulation,
-                  "motor": Motor}
+                  "motor": Motor, "can": Can}
 
 #: Sections that hold one sub-table per member (``[load.x]``, ``[load.y]``):
 #: name -> (record of the group, record of each member, member names).
@@ -269,6 +316,8 @@ def _build_section(name: str, values: dict[str, Any], cls: type | None = None) -
         value = _coerce(key, values[fname], f.type)
         if "range" in f.metadata and not f.metadata["range"].contains(value):
             raise ConfigError(f"config: {key} {f.metadata['range'].describe()}, got {_shown(value)}")
+        if "pattern" in f.metadata and not f.metadata["pattern"].contains(value):
+            raise ConfigError(f"config: {key} must be {f.metadata['pattern'].describe}, got {_shown(value)}")
         if "choices" in f.metadata and value not in f.metadata["choices"]:
             choices = ", ".join(repr(c) for c in f.metadata["choices"])
             raise ConfigError(f"config: {key} must be one of {choices}, got {_shown(value)}")

@@ -140,7 +140,7 @@ def test_canonical_form_is_stable_and_complete():
     decoded = json.loads(canonical_config_bytes(a))
     assert decoded == config_to_dict(a)
     assert set(decoded) == {"geometry", "motion", "drive", "planning", "plc", "simulation",
-                            "motor", "load"}
+                            "motor", "load", "can"}
     assert set(decoded["load"]) == {"x", "y"}
 
 
@@ -242,5 +242,5 @@ def test_every_numeric_key_has_a_physical_range_and_every_string_its_choices():
     sections = list(cfg._SECTION_TYPES.values()) + [member for _, member, _ in cfg._GROUP_TYPES.values()]
     for cls in sections:
         for f in dataclasses.fields(cls):
-            kind = "range" if f.type in ("int", "float") else "choices"
-            assert kind in f.metadata, f"{cls.__name__}.{f.name}"
+            kinds = ("range",) if f.type in ("int", "float") else ("choices", "pattern")
+            assert any(k in f.metadata for k in kinds), f"{cls.__name__}.{f.name}"

@@ -38,7 +38,12 @@ def _key_cases() -> list[tuple[str, str, str]]:
             rng = f.metadata.get("range")
             if rng is None:
                 cases.append((f"[{section}]\n{f.name} = 3\n", key, "must be a string"))
-                cases.append((f"[{section}]\n{f.name} = \"nonsense\"\n", key, "must be one of"))
+                if "pattern" in f.metadata:     # a free name: refused when it holds what it may not
+                    cases.append((f"[{section}]\n{f.name} = \"no spaces\"\n", key,
+                                  f"must be {f.metadata['pattern'].describe}"))
+                    cases.append((f"[{section}]\n{f.name} = \"\"\n", key, "must be"))
+                else:
+                    cases.append((f"[{section}]\n{f.name} = \"nonsense\"\n", key, "must be one of"))
                 continue
             integer = f.type == "int"
             low = rng.low - 1 if integer else (rng.low - abs(rng.low) * 0.5 - 1e-3)
