@@ -144,7 +144,7 @@ def output_target(path: str | os.PathLike, what: str = "") -> Path:
     return Path(os.path.realpath(path))
 
 
-_TEMP = re.compile(r"\.(?P<name>.+)\.(?P<pid>\d+)\.[^.]+\.tmp\Z")
+_TEMP = re.compile(r"\.(?P<name>.+)\.(?P<pid>\d+)\.[^.]+\.tmp(?:\.[A-Za-z0-9]+)?\Z")
 
 
 def _pid_alive(pid: int) -> bool:
@@ -162,6 +162,7 @@ def prune_stale_temporaries(path: Path) -> None:
     (their PID is no longer running); others' writes in progress are kept."""
     try:
         siblings = list(path.parent.glob(f".{_glob_escape(path.name)}.*.tmp"))
+        siblings += path.parent.glob(f".{_glob_escape(path.name)}.*.tmp.*")
     except OSError:
         return
     for tmp in siblings:
@@ -252,6 +253,40 @@ class AtomicFile:
             except OSError:
                 pass
             self._tmp = None
+
+
+class StagedPath(AtomicFile):
+    """An output that a library writes by file name (python-can's log
+    writers choose their format by the name's suffix): :attr:`tmp` is a
+    temporary sibling ending in the output's own suffix, renamed into place by
+    :meth:`commit` (once the library closed it) or removed by :meth:`discard`."""
+
+    def __init__(self, path: str | os.PathLike, what: str = "") -> None:
+        self.shown = Path(path)
+        self.what = f"{what} " if what else ""
+        self.path = output_target(path, self.what)
+        self._tmp = None
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            prune_stale_temporaries(self.path)
+            fd, self._tmp = tempfile.mkstemp(prefix=f".{self.path.name}.{os.getpid()}.",
+                                             suffix=".tmp" + self.path.suffix, dir=self.path.parent)
+            os.close(fd)
+        except OSError as exc:
+            self.discard()
+            raise self.error(exc) from None
+
+    @property
+    def tmp(self) -> str:
+        return self._tmp
+
+    def commit(self) -> Path:
+        try:
+            os.chmod(self._tmp, 0o666 & ~_umask())
+        except OSError as exc:
+            self.discard()
+            raise self.error(exc) from None
+        return self.publish()
 
 
 def write_atomic(path: str | os.PathLike, data: str | bytes) -> Path:
