@@ -23,6 +23,7 @@ and :func:`runner.sim.run.scan_loop` then runs the Python loop.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import time
 
@@ -46,12 +47,14 @@ def backend_unavailable(backend) -> str | None:
     return None
 
 
-def unavailable(backend, plant, lib=None) -> str | None:
+def unavailable(backend, plant, lib=None, link=None) -> str | None:
     """Why the C scan loop cannot run this simulation here (None when it can);
     ``lib``: see :func:`try_run`."""
     reason = backend_unavailable(backend)
     if reason is not None:
         return reason
+    if link is not None and link.paced:
+        return "a CAN link paced to wall time runs in the Python loop"
     if type(plant) is not Gantry:
         return "the C plant is the twin of runner.plant.gantry.Gantry only"
     if plant.x.log is None or plant.y.log is None:
@@ -81,7 +84,7 @@ def unavailable(backend, plant, lib=None) -> str | None:
 
 def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_s: float,
             progress=None, *, required: bool = False, profile: dict | None = None,
-            lib=None) -> RunRecord | None:
+            lib=None, link=None) -> RunRecord | None:
     """:func:`runner.sim.loop.run_loop` in C: the same stop conditions and
     the same RunRecord, or None when the C scan loop cannot run this
     simulation (with ``required``, PickarmError ``scan loop c: <why>``).
@@ -93,8 +96,11 @@ def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_
     program's scans and in the plant with the recorder, measured in C (two
     clock reads a scan, so only for benchmarks).  ``lib`` is the loaded
     runner/csim library to run in (:func:`runner.csim.get_lib` by default;
-    bench/sim_bench.py passes one linked into the program to compare)."""
-    reason = unavailable(backend, plant, lib)
+    bench/sim_bench.py passes one linked into the program to compare).
+    ``link`` (:class:`runner.can.link.CanLink`) runs between the chunks,
+    which end wherever it must act (:meth:`~runner.can.link.CanLink.quiet_scans`);
+    its inputs are written into the program's input image there."""
+    reason = unavailable(backend, plant, lib, link)
     if reason is not None:
         if required:
             raise PickarmError(f"scan loop c: {reason}")
@@ -107,7 +113,8 @@ def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_
                      [native.signals[name][1] for name in names(LOOP_OUTPUTS)],
                      scan_time_s, SETTLE_AFTER_FAULT_S)
         try:
-            scans, wall, reason = _scan(loop, operator, scan_time_s, cap_s, progress, profile)
+            bridge = _Bridge(link, backend, native) if link is not None else None
+            scans, wall, reason = _scan(loop, operator, scan_time_s, cap_s, progress, profile, bridge)
             recorder = Recorder(loop.changes())
         finally:
             loop.close()
@@ -118,8 +125,33 @@ def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_
     return RunRecord(scans, scans * scan_time_s, wall, reason, recorder, operator, loop="c", plant=state)
 
 
+#: ctypes types the C side stores each IEC type of a located input as.
+_C_TYPES = {"BOOL": ctypes.c_uint8, "SINT": ctypes.c_int8, "USINT": ctypes.c_uint8, "BYTE": ctypes.c_uint8,
+            "INT": ctypes.c_int16, "UINT": ctypes.c_uint16, "WORD": ctypes.c_uint16,
+            "DINT": ctypes.c_int32, "UDINT": ctypes.c_uint32, "DWORD": ctypes.c_uint32,
+            "REAL": ctypes.c_float}
+
+
+class _Bridge:
+    """A CAN link between chunks: its inputs into the program's input image,
+    the outputs of a chunk's last scan out to it."""
+
+    def __init__(self, link, backend, native) -> None:
+        self.link = link
+        self.read = backend.read_outputs
+        self._cells = {}
+        for name, (is_input, offset, iec_type) in native.signals.items():
+            if is_input and iec_type in _C_TYPES:
+                self._cells[name] = _C_TYPES[iec_type].from_address(native.inputs + offset)
+
+    def write(self, values: dict) -> None:
+        cells = self._cells
+        for name, value in values.items():
+            cells[name].value = value
+
+
 def _scan(loop: CLoop, operator: Operator, dt: float, cap_s: float, progress,
-          profile: dict | None) -> tuple[int, float, str]:
+          profile: dict | None, bridge: _Bridge | None = None) -> tuple[int, float, str]:
     """Run the chunks; (scans, wall seconds, stop reason)."""
     max_scans = int(math.ceil(cap_s / dt))
     loop.profile(profile is not None)
@@ -131,14 +163,23 @@ def _scan(loop: CLoop, operator: Operator, dt: float, cap_s: float, progress,
     wall0 = time.perf_counter()
     while k < max_scans:
         op = operator.inputs(k * dt, dt, fault, busy)
+        if bridge is not None:
+            can_inputs = bridge.link.before_scan(k, k * dt, op)
+            if can_inputs:
+                bridge.write(can_inputs)
+            op = bridge.link.local(op)
         if op is not op_last:                   # the operator's idle inputs are one shared dict
             loop.operator(*(op[name] for name in _OPERATOR))
             op_last = op
         quiet = quiet_scans(operator, k, dt, fault, busy)
         n = max_scans - k if quiet is None else min(quiet, max_scans - k)
+        if bridge is not None:
+            n = min(n, bridge.link.quiet_scans(k))
         code = loop.run(n, operator.waiting_to_restart, operator.halted_for_good)
         k = loop.scans
         fault, busy = loop.fault, loop.busy
+        if bridge is not None:
+            bridge.link.after_scan(k - 1, (k - 1) * dt, bridge.read())
         if progress is not None and int(k * dt) > shown:
             progress.update(int(k * dt) - shown)
             shown = int(k * dt)

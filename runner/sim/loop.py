@@ -198,12 +198,15 @@ class RunRecord:
 
 
 def run_loop(backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s: float,
-             cap_s: float, trace: TraceWriter | None = None, progress=None) -> RunRecord:
+             cap_s: float, trace: TraceWriter | None = None, progress=None, link=None) -> RunRecord:
     """Scan until SeqDone after a Start, a latched fault (plus a settle time when
     no restart is scripted), or ``cap_s`` of simulated time.
 
     Inputs are written by name and keep their value (PlcBackend.write_inputs), so
     each scan writes the plant's inputs and, only when they change, the operator's.
+    ``link`` (:class:`runner.can.link.CanLink`) puts the PLC on a CAN bus: the
+    operator's script then reaches the PLC as a host's command frames, and the
+    link's inputs are written when they change.
     """
     dt = scan_time_s
     max_scans = int(math.ceil(cap_s / dt))
@@ -224,6 +227,12 @@ def run_loop(backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s:
     while k < max_scans:
         t = k * dt
         op = operator.inputs(t, dt, fault, busy)
+        if link is not None:
+            can_inputs = link.before_scan(k, t, op)
+            if can_inputs:
+                write(can_inputs)
+                inputs.update(can_inputs)
+            op = link.local(op)
         if op is not op_last:                   # the operator's idle inputs are one shared dict
             write(op)
             inputs.update(op)
@@ -231,6 +240,8 @@ def run_loop(backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s:
         write(plant_inputs)
         scan()
         outputs = read()
+        if link is not None:
+            link.after_scan(k, t, outputs)
         record(t, outputs)
         if trace is not None:
             trace.write(t, inputs, outputs, plant.position_m())

@@ -59,16 +59,17 @@ def check_loop(loop: str, backend: PlcBackend, traced: bool) -> None:
 
 
 def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s: float,
-              cap_s: float, trace: TraceWriter | None = None, progress=None) -> RunRecord:
+              cap_s: float, trace: TraceWriter | None = None, progress=None, link=None) -> RunRecord:
     """Run the scans with the loop asked for (:data:`LOOPS`); both loops give
-    the same record.  A trace is written by the Python loop only."""
+    the same record.  A trace is written by the Python loop only.  ``link``:
+    the PLC's CAN link (:class:`runner.can.link.CanLink`), run by either loop."""
     check_loop(loop, backend, trace is not None)
     record = None
     if loop != "python" and trace is None:
         record = c_loop.try_run(backend, plant, operator, scan_time_s, cap_s, progress,
-                                required=loop == "c")
+                                required=loop == "c", link=link)
     if record is None:
-        record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress)
+        record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress, link)
     return record
 
 
@@ -130,6 +131,7 @@ class SimOptions:
     plc_dir: Path = PLC_DIR
     build_dir: Path = BUILD_DIR / "sim"
     loop: str = "auto"                      # one of LOOPS
+    can: object | None = None               # runner.can.link.CanOptions: the PLC on a CAN bus
 
 
 @dataclass
@@ -144,6 +146,7 @@ class SimResult:
     injected: dict[str, float]
     gantry: GantryState                     # the plant at the end of the run
     trace: Path | None = None
+    can: dict | None = None                 # what the CAN link did (runner.can.link.CanLink.summary)
 
     @property
     def faulted(self) -> bool:
@@ -227,30 +230,48 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     check_required(iomap)
     if backend is None:
         backend = select_backend(options.backend)
+    link = None
+    if options.can is not None:         # opened first: a bad interface or trace fails before the build
+        from runner.can.link import CanLink
+        link = CanLink(options.can, iomap, dt)
+        if link.replay_last_scan is not None and options.cap_s is None:
+            cap = (link.replay_last_scan + 1) * dt      # the recording's last scan
     trace = None
-    if options.trace is not None:       # opened first: a bad path fails before the build
-        from runner.sim.trace import TraceWriter
-        trace = TraceWriter(options.trace, [s.name for s in iomap.inputs],
-                            [s.name for s in iomap.outputs])
     bar = None
     try:
+        if options.trace is not None:
+            from runner.sim.trace import TraceWriter
+            trace = TraceWriter(options.trace, [s.name for s in iomap.inputs],
+                                [s.name for s in iomap.outputs])
         check_loop(options.loop, backend, trace is not None)
         backend.load(prepare_program(sim_plan, plc_dir, options.build_dir), dt)
         plant = Gantry(GantryParams.from_config(config), options.faults)
-        operator = Operator(rows, reset_after_s=options.reset_after_fault_s,
-                            stop_s=options.stop_s, resume_after_s=options.resume_after_s)
+        if link is not None and options.can.host != "script":
+            from runner.can.link import BusOperator
+            operator = BusOperator(rows, start_s=None)
+        else:
+            operator = Operator(rows, reset_after_s=options.reset_after_fault_s,
+                                stop_s=options.stop_s, resume_after_s=options.resume_after_s)
         bar = _progress_bar(estimate, dt, options.progress)
-        record = scan_loop(options.loop, backend, plant, operator, dt, cap, trace, bar)
+        record = scan_loop(options.loop, backend, plant, operator, dt, cap, trace, bar, link)
     except BaseException:
         if trace is not None:
             trace.discard()
+        if link is not None:
+            link.close(discard=True)
         raise
     finally:
         if bar is not None:
             bar.close()
     trace_path = trace.close() if trace is not None else None
-    return measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
-                   csim.path_kernel())
+    can = None
+    if link is not None:
+        can = link.summary()
+        can["trace"] = link.close()
+    result = measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
+                     csim.path_kernel())
+    result.can = can
+    return result
 
 
 def measure(backend_name: str, rows: int, dt: float, record: RunRecord, ref: Reference,
