@@ -73,6 +73,49 @@ def _simulate_arguments(sub: argparse.ArgumentParser) -> None:
                      help="scan loop: c = the C scan loop (matiec backend, no --trace), "
                           "python = the reference loop; auto (default) takes c where it can")
     sub.add_argument("--json", action="store_true", help="print the results as one JSON object")
+    _can_arguments(sub)
+
+
+def _can_arguments(sub: argparse.ArgumentParser) -> None:
+    group = sub.add_argument_group("CAN (plc/can/pickarm.dbc; docs/architecture.md, \"CAN\")")
+    group.add_argument("--can", nargs="?", const="", metavar="IFACE[:CHANNEL]",
+                       help="put the PLC on a CAN bus: any python-can interface (virtual, the default "
+                            "and [can]'s; socketcan:can0, pcan, kvaser, ...)")
+    group.add_argument("--can-host", choices=("script", "bus"),
+                       help="who commands the PLC: script = the operator's script as a host's command "
+                            "frames (the default on virtual), bus = a host on the bus (a tool, an HMI; "
+                            "the default on any other interface); the loop then keeps to wall time")
+    group.add_argument("--can-log", metavar="FILE",
+                       help="write every frame to FILE, by its suffix: .asc .blf .log .csv .trc .db .mf4")
+    group.add_argument("--can-replay", metavar="FILE",
+                       help="play the command frames of a recorded trace at their times")
+    group.add_argument("--can-fault", action="append", default=[], metavar="SPEC",
+                       help="inject a bus fault: KIND[:ARG]@T[-T2] (drop, delay:D, duplicate, dlc:N, "
+                            "unknown, silent, remote_stop, passive, busoff, drive_hb:AXIS); may repeat")
+    group.add_argument("--duration", type=seconds, metavar="S",
+                       help="run at most S seconds (simulated; wall-clock with a host on the bus)")
+
+
+def _can_options(args, config):
+    """The run's CAN link from the options (None: no bus)."""
+    wanted = (args.can is not None or args.can_log or args.can_replay or args.can_fault
+              or args.can_host is not None)
+    if not wanted:
+        return None
+    from runner.can.faults import parse_bus_fault
+    from runner.can.interfaces import parse_spec
+    from runner.can.link import CanOptions
+
+    c = config.can
+    spec = parse_spec(args.can, c.interface, c.channel, c.bitrate)
+    host = args.can_host or ("script" if spec.virtual else "bus")
+    if args.can_replay:
+        if args.can_host is not None:
+            raise PickarmError("--can-replay is the host: it takes no --can-host")
+        host = "replay"
+    faults = tuple(parse_bus_fault(f) for f in args.can_fault)
+    return CanOptions(spec, host=host, replay=Path(args.can_replay) if args.can_replay else None,
+                      log=Path(args.can_log) if args.can_log else None, faults=faults)
 
 
 def _run_arguments(sub: argparse.ArgumentParser) -> None:
@@ -106,10 +149,12 @@ def _options(args, sim_plan, trace: Path | None):
             raise PickarmError(f"--{name.replace('_', '-')} must be >= 0, got {value}")
     if args.resume_after is not None and args.stop_at is None:
         raise PickarmError("--resume-after needs --stop-at")
+    if args.duration is not None:
+        extra["cap_s"] = args.duration
     return SimOptions(rows=args.rows, backend=args.backend, faults=faults, trace=trace,
                       reset_after_fault_s=args.reset_after, stop_s=args.stop_at,
                       resume_after_s=args.resume_after, progress=not args.json, loop=args.loop,
-                      **extra)
+                      can=_can_options(args, sim_plan.config), **extra)
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
@@ -178,7 +223,12 @@ def result_json(result) -> dict:
         "faults": fault_names(result),
         "unfired_faults": unfired(result),
         "trace": str(result.trace) if result.trace else None,
+        **({"can": _can_json(result.can)} if result.can is not None else {}),
     }
+
+
+def _can_json(can: dict) -> dict:
+    return {**can, "trace": str(can["trace"]) if can.get("trace") else None}
 
 
 def _process_rtf(sim_time_s: float) -> str:
@@ -238,6 +288,13 @@ def format_result(result) -> str:
     lines += [f"note: {text}" for text in unfired(result)]
     if result.trace:
         lines.append(f"trace: {result.trace}")
+    if result.can is not None:
+        c = result.can
+        faults = ", ".join(f"{k} at {v:.3f} s" for k, v in c["bus_faults"].items()) or "none"
+        lines.append(f"CAN {c['bus']}, host {c['host']}: {c['frames_sent']} frames sent, "
+                     f"{c['frames_received']} received; bus faults: {faults}")
+        if c.get("trace"):
+            lines.append(f"CAN trace: {c['trace']}")
     return "\n".join(lines) + "\n"
 
 
@@ -261,8 +318,12 @@ def _run_run(args: argparse.Namespace) -> int:
     print(f"wrote {written}")
     print("== simulate")
     trace = out / "trace.csv"
+    can_trace = out / "can.asc"
+    from runner.can.interfaces import parse_spec
+    from runner.can.link import CanOptions
+    can = CanOptions(parse_spec("virtual", "virtual", config.can.channel, config.can.bitrate), log=can_trace)
     result = simulate(config, SimOptions(backend=args.backend, trace=trace, progress=True,
-                                         build_dir=out / "sim"), sim_plan=SimPlan.from_plan(planned))
+                                         build_dir=out / "sim", can=can), sim_plan=SimPlan.from_plan(planned))
     sys.stdout.write(format_result(result))
     print("== figures")
     figures = _figures(planned, trace, out / "figures")
@@ -271,6 +332,7 @@ def _run_run(args: argparse.Namespace) -> int:
     print("== where everything went")
     print(f"generated ST: {written}")
     print(f"simulation trace: {trace}")
+    print(f"CAN trace: {can_trace} (pickarm can decode {can_trace})")
     print(f"figures: {out / 'figures'} ({len(figures)} files)")
     return 1 if faulted(result) else 0
 

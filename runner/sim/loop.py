@@ -190,7 +190,7 @@ class RunRecord:
     scans: int
     sim_time_s: float
     wall_s: float
-    stop_reason: str            # "done", "stopped", "fault", "time cap"
+    stop_reason: str            # "done", "stopped", "fault", "time cap" ("replayed": a CAN replay's end)
     recorder: Recorder
     operator: Operator
     loop: str = "python"        # "python" (run_loop) or "c" (runner.sim.c_loop)

@@ -150,7 +150,7 @@ class SimResult:
 
     @property
     def faulted(self) -> bool:
-        return bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped")
+        return bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped", "replayed")
 
     @property
     def real_time_factor(self) -> float:
@@ -265,6 +265,9 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
             bar.close()
     trace_path = trace.close() if trace is not None else None
     can = None
+    if link is not None and link.replay_last_scan is not None and record.stop_reason == "time cap" \
+            and record.scans > link.replay_last_scan:
+        record.stop_reason = "replayed"          # the recording's end, where a replay ends
     if link is not None:
         can = link.summary()
         can["trace"] = link.close()
