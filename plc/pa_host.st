@@ -45,7 +45,7 @@ VAR_INPUT
     LocalStop      : BOOL;
     LocalRows      : INT;     (* the machine's own rows request *)
     ScanUs         : UDINT;   (* task interval, us *)
-    HostStart      : BOOL;    (* the newest command frame's bits *)
+    HostStart      : BOOL;    (* the newest command frame's bits (taken when its counter is new) *)
     HostStop       : BOOL;
     HostReset      : BOOL;
     HostRemoteStop : BOOL;    (* level: stop the axes now and latch a fault *)
@@ -77,7 +77,7 @@ VAR_OUTPUT
     RowsCmd        : INT;
     HostOk         : BOOL;    (* no host timeout *)
     CmdLost        : UINT;    (* command frames missed, from gaps of the rolling counter *)
-    CmdDuplicates  : UINT;    (* command frames repeated with the same counter, ignored *)
+    CmdDuplicates  : UINT;    (* command frames repeated, or late behind newer ones: ignored *)
     RowsDone       : INT;     (* rows finished in this run *)
     XDriveReset    : BOOL;    (* ask the drive master for a fault reset of the X drive *)
     YDriveReset    : BOOL;
@@ -98,6 +98,11 @@ VAR
     LastFrames   : UINT;
     LastCounter  : UINT;
     SinceUs      : UDINT;    (* time since the last command frame with a new counter *)
+    CmdStart     : BOOL;     (* the commands of the last frame taken *)
+    CmdStop      : BOOL;
+    CmdReset     : BOOL;
+    CmdRemoteStop : BOOL;
+    CmdRows      : INT;
     ExecEdge     : R_TRIG;
     ResetEdge    : R_TRIG;
     StartEdge    : R_TRIG;
@@ -105,6 +110,7 @@ END_VAR
 VAR_TEMP
     Counter  : UINT;
     Delta    : UINT;
+    Accept   : BOOL;
     Live     : BOOL;
     ResetIn  : BOOL;
     XFault   : BOOL;
@@ -123,27 +129,37 @@ IF NOT Execute THEN
     Supervising := FALSE;
 END_IF;
 
-(* Command frames: any new counter is the host's heartbeat; a repeated
-   counter is a duplicate, a skipped one a lost frame.  The first frame, and
-   the first after a timeout, only synchronise the counter. *)
+(* Command frames: a counter ahead of the last one (by 1 to 8, mod 16) is
+   the host's heartbeat and its commands are taken; the steps it skipped are
+   frames lost.  The same counter (a repeated frame) or one behind (a frame
+   that arrives late, after newer ones) is ignored and counted.  The first
+   frame, and the first after a timeout, set the counter. *)
 IF Supervising AND HostFrames <> LastFrames THEN
     LastFrames := HostFrames;
     Counter := HostCounter MOD 16;
+    IF Counter >= LastCounter THEN
+        Delta := Counter - LastCounter;
+    ELSE
+        Delta := Counter + 16 - LastCounter;
+    END_IF;
+    Accept := FALSE;
     IF NOT HostSeen OR TimedOut THEN
         HostSeen := TRUE;
-        LastCounter := Counter;
-        SinceUs := 0;
-    ELSIF Counter = LastCounter THEN
+        Accept := TRUE;
+    ELSIF Delta = 0 OR Delta > 8 THEN
         CmdDuplicates := CmdDuplicates + 1;
     ELSE
-        IF Counter > LastCounter THEN
-            Delta := Counter - LastCounter;
-        ELSE
-            Delta := Counter + 16 - LastCounter;
-        END_IF;
         CmdLost := CmdLost + Delta - 1;
+        Accept := TRUE;
+    END_IF;
+    IF Accept THEN
         LastCounter := Counter;
         SinceUs := 0;
+        CmdStart := HostStart;
+        CmdStop := HostStop;
+        CmdReset := HostReset;
+        CmdRemoteStop := HostRemoteStop;
+        CmdRows := HostRows;
     END_IF;
 ELSIF HostSeen AND SinceUs <= HostTimeoutUs THEN
     SinceUs := SinceUs + ScanUs;
@@ -162,7 +178,7 @@ IF Supervising THEN
         Cause := ERR_BUS_OFF;
     ELSIF TimedOut THEN
         Cause := ERR_HOST_TIMEOUT;
-    ELSIF Live AND HostRemoteStop THEN
+    ELSIF Live AND CmdRemoteStop THEN
         Cause := ERR_REMOTE_STOP;
     ELSIF Drives402 AND XDriveLost THEN
         Cause := ERR_X_DRIVE_LOST;
@@ -178,14 +194,14 @@ END_IF;
 (* The commands: the machine's push buttons or a live host's command frame.
    A Reset first resets a drive in FAULT; the sequence sees it once no drive
    is in fault, so a held Reset clears the drive and then the sequence. *)
-StartCmd := LocalStart OR (Live AND HostStart);
-StopCmd := LocalStop OR (Live AND HostStop);
-ResetIn := Reset OR (Live AND HostReset);
+StartCmd := LocalStart OR (Live AND CmdStart);
+StopCmd := LocalStop OR (Live AND CmdStop);
+ResetIn := Reset OR (Live AND CmdReset);
 XDriveReset := ResetIn AND XFault;
 YDriveReset := ResetIn AND YFault;
 ResetCmd := ResetIn AND NOT XFault AND NOT YFault;
-IF Live AND HostStart THEN
-    RowsCmd := HostRows;
+IF Live AND CmdStart THEN
+    RowsCmd := CmdRows;
 ELSE
     RowsCmd := LocalRows;
 END_IF;

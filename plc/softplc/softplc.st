@@ -75,7 +75,7 @@ VAR
     StatusRowsDone  AT %QW22 : INT;     (* rows finished in this run *)
     LinkCause       AT %QW23 : WORD;    (* PA_HostLink.Cause: the link fault now present *)
     LinkCmdLost     AT %QW24 : UINT;    (* command frames missed *)
-    LinkCmdDuplicates AT %QW25 : UINT;  (* command frames repeated, ignored *)
+    LinkCmdDuplicates AT %QW25 : UINT;  (* command frames repeated or late, ignored *)
     StatusXPos      AT %QD20 : DINT;    (* X pulses from home, PA_PickSequence.XPos *)
     StatusYPos      AT %QD21 : DINT;
     DiagXFollowing  AT %QD22 : DINT;    (* X following error, pulses (CiA 402 drives) *)

@@ -162,7 +162,7 @@ class CanLink:
     def quiet_scans(self, k: int) -> int:
         """How many scans from ``k`` on (``k`` included) may run before the
         link must act again: the C scan loop's chunk bound."""
-        if self.stack.pending:
+        if self.stack.pending or self.stack.event_pending:
             return 1
         n = self.stack.next_transmit_scan(k) - k + 1
         for nxt in (self.host.next_scan(k) if self.host is not None else None,

@@ -8,7 +8,8 @@ repeated right after itself reaches the program in the next scan, where
 wrong length are refused and counted (``CanRxRejected``), frames of
 identifiers the DBC does not know are ignored and counted (``CanRxUnknown``).
 After a scan it sends the DBC's cyclic frames whose period comes round
-(every period from scan 0), and the fault event in the scan ``Fault`` rises.
+(every period from scan 0), and the fault event in the scan ``Fault`` rises
+(or, when that scan found it bus-off, in the first scan back on the bus).
 The rolling counters of its own frames are its business (``HbCounter``,
 ``FaultEventCount``), like a J1939 stack's message counters.  Bus-off: the
 controller neither sends nor receives; error passive: it goes on, and says
@@ -67,6 +68,7 @@ class PlcStack:
         self._hb = 0
         self._faults = 0
         self._fault_was = False
+        self.event_pending = False
         self._command_id = codec.command.frame_id
         self._cyclic = tuple(f for f in codec.tx if f.period_scans and (drives or f.name not in DRIVE_FRAMES))
         self._event = next(f for f in codec.tx if f.name == FAULT_EVENT)
@@ -112,7 +114,9 @@ class PlcStack:
         """After scan ``k`` at PLC time ``t``: the cyclic frames due and the
         fault event.  Nothing while bus-off."""
         fault = bool(outputs[FAULT_SIGNAL])
-        rising, self._fault_was = fault and not self._fault_was, fault
+        if fault and not self._fault_was:
+            self.event_pending = True        # sent now, or once the controller is back on the bus
+        self._fault_was = fault
         if self.state == BUS_OFF:
             return
         ts = None
@@ -126,10 +130,11 @@ class PlcStack:
                 else:
                     stack = None
                 self._send(frame, outputs, stack, ts)
-        if rising:
+        if self.event_pending:
             self._send(self._event, outputs, {"FaultEventCount": self._faults},
                        ts if ts is not None else self.stamp(t))
             self._faults = (self._faults + 1) & 0xFF
+            self.event_pending = False
 
     def _send(self, frame, outputs: dict, stack: dict | None, ts: float) -> None:
         image = outputs if not any(n in self.inputs for n in frame.signals) else {**self.inputs, **outputs}

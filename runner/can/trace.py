@@ -56,8 +56,12 @@ class CanLog:
             self._out.discard()
             raise PickarmError(f"cannot write CAN trace {self.path}: {exc}") from None
         self.frames = 0
+        # python-can's TRC writer does not write error frames (and says so each time)
+        self._no_error_frames = suffix == ".trc"
 
     def __call__(self, msg) -> None:
+        if msg.is_error_frame and self._no_error_frames:
+            return
         self._writer.on_message_received(msg)
         self.frames += 1
 

@@ -175,7 +175,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
 
 
 def faulted(result) -> bool:
-    return result.faulted or bool(result.injected)
+    return result.faulted or bool(result.injected) or bool(result.can and result.can["bus_faults"])
 
 
 def unfired(result) -> list[str]:
@@ -191,6 +191,8 @@ def fault_names(result) -> list[str]:
     from runner.sim.run import error_names, fault_label
     names = error_names()
     out = [f"injected {name} at {t:.3f} s" for name, t in sorted(result.injected.items(), key=lambda i: i[1])]
+    if result.can is not None:
+        out += [f"bus fault {label} at {t:.3f} s" for label, t in result.can["bus_faults"].items()]
     out += [f"PLC fault {fault_label(code, names)} at {t:.3f} s" for t, code in result.plc_faults]
     if result.record.stop_reason == "time cap":
         out.append(f"run did not finish within {result.record.sim_time_s:.3f} s simulated")

@@ -19,6 +19,15 @@ def test_run_writes_tables_trace_and_figures(tmp_path, capsys):
     assert (st_out / TABLES_FILE).read_text(encoding="utf-8") == tables_for(load_config(None))
     trace = (out / "trace.csv").read_text(encoding="utf-8").splitlines()
     assert trace[0].startswith("t_s,") and len(trace) > 10_000
+    # the CAN trace of the run: python-can's reader opens it, the DBC decodes every frame
+    import can
+
+    from runner.can.codec import Codec
+    frames = list(can.LogReader(out / "can.asc"))
+    codec = Codec(0.001)
+    names = {codec.decode(m.arbitration_id, m.data)[0] for m in frames}
+    assert names == {"PA_Command", "PA_Status", "PA_Position", "PA_Heartbeat"}
+    assert f"CAN trace: {out / 'can.asc'}" in printed
     figures = sorted(p.name for p in (out / "figures").iterdir())
     assert len(figures) == 10 and "fig15_planned_vs_simulated.png" in figures
     assert all((out / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for name in figures)
