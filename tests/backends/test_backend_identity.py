@@ -381,3 +381,57 @@ def test_real_program_identical_under_random_inputs(matiec, engine_class, cache,
     reference = replay(compiled, inputs)
     assert len({o["ErrorID"] for o in reference}) >= 3  # several fault paths ran
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
+
+
+# ---------------------------------------------------------------------------
+# The host link (plc/pa_host.st) under random CAN inputs
+
+def fuzz_can_inputs(seed: int, scans: int) -> list[Inputs]:
+    """:func:`fuzz_inputs` with the CAN inputs moving too: command frames
+    arriving (their counter stepping, repeating, jumping back), their bits
+    toggling, the bus state changing, CiA 402 statuswords and heartbeats of
+    drives, so every branch of PA_HostLink runs on both backends."""
+    rng = random.Random(seed)
+    plain = fuzz_inputs(seed + 100, scans)
+    state: Inputs = {"HostStart": False, "HostStop": False, "HostReset": False, "HostRemoteStop": False,
+                     "Drives402": False, "XDriveLost": False, "YDriveLost": False, "HostRows": 1,
+                     "HostCounter": 0, "HostFrames": 0, "CanBusState": 0, "CanRxRejected": 0,
+                     "CanRxUnknown": 0, "XDriveStatus": 0x0627, "YDriveStatus": 0x0627,
+                     "XDriveActual": 0, "YDriveActual": 0, "XDriveFollowing": 0, "YDriveFollowing": 0}
+    sequence = []
+    for k in range(scans):
+        silent = 1000 <= k % 1500 < 1400             # the host goes quiet past its timeout
+        if not silent and rng.random() < 0.08:       # a command frame arrives
+            state["HostFrames"] = (state["HostFrames"] + 1) % 65536
+            state["HostCounter"] = (state["HostCounter"] + rng.choice([1, 1, 1, 0, 2, 15, 9])) % 16
+            for name in ("HostStart", "HostStop", "HostReset"):
+                state[name] = rng.random() < 0.2
+            state["HostRemoteStop"] = rng.random() < 0.05
+            state["HostRows"] = rng.randint(-2, 20)
+        state["CanBusState"] = (1 + (k // 1500) % 2) if 200 <= k % 1500 < 300 else 0   # passive, bus-off
+        if rng.random() < 0.01:
+            state["Drives402"] = not state["Drives402"]
+        for axis in ("X", "Y"):
+            if rng.random() < 0.005:
+                state[f"{axis}DriveLost"] = not state[f"{axis}DriveLost"]
+            if rng.random() < 0.01:
+                state[f"{axis}DriveStatus"] = rng.choice([0x0627, 0x0608, 0x0640, 0x0621, 0xFFFF])
+            state[f"{axis}DriveActual"] = rng.randint(-2**31, 2**31 - 1) if rng.random() < 0.01 else k
+            state[f"{axis}DriveFollowing"] = rng.randint(-50, 50)
+        sequence.append({**plain[k], **state})
+    return sequence
+
+
+@pytest.mark.parametrize("seed", [7, 8])
+def test_real_program_identical_under_random_can_inputs(matiec, engine_class, cache, programs, seed):
+    config, sources = programs["constant"]
+    inputs = fuzz_can_inputs(seed, 4000)
+    compiled = MatiecBackend(matiec, cache=cache)
+    compiled.load(sources, config.plc.scan_time_s)
+    engine = engine_class()
+    engine.load(sources, config.plc.scan_time_s)
+    reference = replay(compiled, inputs)
+    causes = {o["LinkCause"] for o in reference}
+    assert {0x1010, 0x1011, 0x1012} <= causes and len(causes) >= 5      # the link's fault paths ran
+    assert len({o["LinkCmdLost"] for o in reference}) > 3 and len({o["StatusRowsDone"] for o in reference}) >= 1
+    assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))

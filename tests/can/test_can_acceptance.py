@@ -112,6 +112,7 @@ def test_a_host_drives_the_soft_plc_through_the_bus_alone(tmp_path):
             host.silence()
         thread.join(timeout=60)
         tester.stop()
+        tester._notifier.stop()      # the tester keeps its Notifier to itself; stopped before the bus closes
         bus.shutdown()
     assert not thread.is_alive()
     result = results["run"]
