@@ -92,6 +92,10 @@ def _can_arguments(sub: argparse.ArgumentParser) -> None:
     group.add_argument("--can-fault", action="append", default=[], metavar="SPEC",
                        help="inject a bus fault: KIND[:ARG]@T[-T2] (drop, delay:D, duplicate, dlc:N, "
                             "unknown, silent, remote_stop, passive, busoff, drive_hb:AXIS); may repeat")
+    group.add_argument("--drive", choices=("pto", "cia402"), default="pto",
+                       help="how the axes are driven: pto = the PLC's pulse trains (default), cia402 = "
+                            "CiA 402 drives on a CANopen bus in cyclic synchronous position mode "
+                            "([can] sync_period_s)")
     group.add_argument("--duration", type=seconds, metavar="S",
                        help="run at most S seconds (simulated; wall-clock with a host on the bus)")
 
@@ -114,8 +118,11 @@ def _can_options(args, config):
             raise PickarmError("--can-replay is the host: it takes no --can-host")
         host = "replay"
     faults = tuple(parse_bus_fault(f) for f in args.can_fault)
+    if any(f.kind == "drive_hb" for f in faults) and args.drive != "cia402":
+        raise PickarmError("--can-fault drive_hb needs --drive cia402")
     return CanOptions(spec, host=host, replay=Path(args.can_replay) if args.can_replay else None,
-                      log=Path(args.can_log) if args.can_log else None, faults=faults)
+                      log=Path(args.can_log) if args.can_log else None, faults=faults,
+                      drives=args.drive == "cia402")
 
 
 def _run_arguments(sub: argparse.ArgumentParser) -> None:
@@ -154,7 +161,7 @@ def _options(args, sim_plan, trace: Path | None):
     return SimOptions(rows=args.rows, backend=args.backend, faults=faults, trace=trace,
                       reset_after_fault_s=args.reset_after, stop_s=args.stop_at,
                       resume_after_s=args.resume_after, progress=not args.json, loop=args.loop,
-                      can=_can_options(args, sim_plan.config), **extra)
+                      can=_can_options(args, sim_plan.config), drive=args.drive, **extra)
 
 
 def _run_simulate(args: argparse.Namespace) -> int:
@@ -175,7 +182,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
 
 
 def faulted(result) -> bool:
-    return result.faulted or bool(result.injected) or bool(result.can and result.can["bus_faults"])
+    return result.faulted or bool(result.injected) or bool(result.can and result.can.get("bus_faults"))
 
 
 def unfired(result) -> list[str]:
@@ -192,7 +199,7 @@ def fault_names(result) -> list[str]:
     names = error_names()
     out = [f"injected {name} at {t:.3f} s" for name, t in sorted(result.injected.items(), key=lambda i: i[1])]
     if result.can is not None:
-        out += [f"bus fault {label} at {t:.3f} s" for label, t in result.can["bus_faults"].items()]
+        out += [f"bus fault {label} at {t:.3f} s" for label, t in result.can.get("bus_faults", {}).items()]
     out += [f"PLC fault {fault_label(code, names)} at {t:.3f} s" for t, code in result.plc_faults]
     if result.record.stop_reason == "time cap":
         out.append(f"run did not finish within {result.record.sim_time_s:.3f} s simulated")
@@ -292,9 +299,15 @@ def format_result(result) -> str:
         lines.append(f"trace: {result.trace}")
     if result.can is not None:
         c = result.can
-        faults = ", ".join(f"{k} at {v:.3f} s" for k, v in c["bus_faults"].items()) or "none"
-        lines.append(f"CAN {c['bus']}, host {c['host']}: {c['frames_sent']} frames sent, "
-                     f"{c['frames_received']} received; bus faults: {faults}")
+        faults = ", ".join(f"{k} at {v:.3f} s" for k, v in c.get("bus_faults", {}).items()) or "none"
+        if "bus" in c:
+            lines.append(f"CAN {c['bus']}, host {c['host']}: {c['frames_sent']} frames sent, "
+                         f"{c['frames_received']} received; bus faults: {faults}")
+        if "drives" in c:
+            d = c["drives"]
+            emcy = "; ".join(f"{a.upper()} {', '.join(e)}" for a, e in d["emcy"].items() if e) or "none"
+            lines.append(f"CiA 402 drives, SYNC every {d['sync_period_s'] * 1e3:g} ms: {d['frames']} frames "
+                         f"on the drive bus; EMCY: {emcy}; X {d['drive_states']['x']}, Y {d['drive_states']['y']}")
         if c.get("trace"):
             lines.append(f"CAN trace: {c['trace']}")
     return "\n".join(lines) + "\n"

@@ -38,6 +38,11 @@ BUILD_DIR = ROOT / "build"
 #: Rows of the default run: one to each drop position.
 DEFAULT_ROWS = 2
 
+#: ``--drive``: how each axis is driven.  ``pto``: the PLC's pulse outputs
+#: drive the plant's steppers; ``cia402``: a CiA 402 drive on the drives'
+#: CANopen bus plays them as positions (module, class of the plant wrapper).
+DRIVES = {"pto": None, "cia402": ("runner.can.cia402.plant", "Cia402Plant")}
+
 
 #: ``--loop``: ``python`` the reference loop (:func:`runner.sim.loop.run_loop`),
 #: ``c`` the C scan loop (:mod:`runner.sim.c_loop`), ``auto`` the C scan loop
@@ -132,6 +137,7 @@ class SimOptions:
     build_dir: Path = BUILD_DIR / "sim"
     loop: str = "auto"                      # one of LOOPS
     can: object | None = None               # runner.can.link.CanOptions: the PLC on a CAN bus
+    drive: str = "pto"                      # one of DRIVES
 
 
 @dataclass
@@ -155,6 +161,23 @@ class SimResult:
     @property
     def real_time_factor(self) -> float:
         return self.record.sim_time_s / self.record.wall_s if self.record.wall_s > 0 else math.inf
+
+
+def make_plant(config, options: SimOptions, dt: float, link=None) -> Plant:
+    """The plant of a run: the kinematic gantry with the run's faults, its
+    axes behind CiA 402 drives when ``options.drive`` says so (:data:`DRIVES`)."""
+    import importlib
+
+    if options.drive not in DRIVES:
+        raise PickarmError(f"unknown drive {options.drive!r} (choose from {', '.join(DRIVES)})")
+    params = GantryParams.from_config(config)
+    plant = Gantry(params, options.faults)
+    wrapper = DRIVES[options.drive]
+    if wrapper is None:
+        return plant
+    cls = getattr(importlib.import_module(wrapper[0]), wrapper[1])
+    return cls(plant, params, config, dt, injector=link.injector if link is not None else None,
+               log=link.log if link is not None else None)
 
 
 def prepare_program(sim_plan: SimPlan, plc_dir: Path, build_dir: Path) -> list[Path]:
@@ -238,6 +261,7 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
             cap = (link.replay_last_scan + 1) * dt      # the recording's last scan
     trace = None
     bar = None
+    plant = None
     try:
         if options.trace is not None:
             from runner.sim.trace import TraceWriter
@@ -245,7 +269,7 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
                                 [s.name for s in iomap.outputs])
         check_loop(options.loop, backend, trace is not None)
         backend.load(prepare_program(sim_plan, plc_dir, options.build_dir), dt)
-        plant = Gantry(GantryParams.from_config(config), options.faults)
+        plant = make_plant(config, options, dt, link)
         if link is not None and options.can.host != "script":
             from runner.can.link import BusOperator
             operator = BusOperator(rows, start_s=None)
@@ -263,6 +287,8 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     finally:
         if bar is not None:
             bar.close()
+        if plant is not None and hasattr(plant, "close"):
+            plant.close()
     trace_path = trace.close() if trace is not None else None
     can = None
     if link is not None and link.replay_last_scan is not None and record.stop_reason == "time cap" \
@@ -270,7 +296,11 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
         record.stop_reason = "replayed"          # the recording's end, where a replay ends
     if link is not None:
         can = link.summary()
+        if hasattr(plant, "summary"):
+            can["drives"] = plant.summary()
         can["trace"] = link.close()
+    elif hasattr(plant, "summary"):
+        can = {"drives": plant.summary()}
     result = measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
                      csim.path_kernel())
     result.can = can
