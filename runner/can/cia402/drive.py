@@ -14,9 +14,12 @@ and EMCY; the drive's behaviour is ours:
 - at each SYNC it takes the position actual value from the plant
   (:mod:`runner.plant`, kinematic or dynamic: whatever the motor did) and
   the following error actual value, demand minus actual, which TPDO2
-  reports every 10th SYNC (its transmission type); beyond the following
-  error window (0x6065) the drive sends TPDO2 and EMCY 0x8611 at once and
-  goes to FAULT, its output off, until a fault reset (controlword bit 7);
+  reports every 10th SYNC (its transmission type) and at the SYNC the motor
+  comes to a stand; beyond the following error window (0x6065) the drive
+  sends TPDO2 and EMCY 0x8611 at once and goes to FAULT, its output off,
+  until a fault reset (controlword bit 7);
+- halt (controlword bit 8): the demand stops at once where the step output
+  is, and targets are ignored until the bit clears;
 - its heartbeat (0x1017) from NMT's producer, in simulated time.
 """
 
@@ -70,12 +73,15 @@ class EmulatedDrive:
     :class:`runner.can.cia402.network.DriveBus`).  ``actual()`` gives the
     motor's position now in pulses from power-up (the plant's)."""
 
-    def __init__(self, node_id: int, network, actual: Callable[[], int]) -> None:
+    def __init__(self, node_id: int, network, actual: Callable[[], int],
+                 stepped: Callable[[], int] | None = None) -> None:
         import canopen
 
         self.node = canopen.LocalNode(node_id, canopen.import_od(str(EDS_PATH), node_id))
         network.add_node(self.node)
         self.actual = actual
+        self.stepped = stepped or actual     # where the step output has taken the motor so far
+        self.halted = False
         self.state = "SWITCH ON DISABLED"
         self.mode = 0
         self.controlword = 0
@@ -92,6 +98,7 @@ class EmulatedDrive:
         self._target_struct = pdo_struct(self._target_pdo)
         self._actual_struct = pdo_struct(self._actual_pdo)
         self._syncs = 0
+        self._stood = True
         self.node.rpdo[1].add_callback(self._on_control)
         self.node.add_write_callback(self._on_sdo_write)
         network.subscribe(0x80, self._on_sync)
@@ -134,6 +141,11 @@ class EmulatedDrive:
         if self.state == "OPERATION ENABLED" and before != "OPERATION ENABLED":
             # enabled: the demand starts where the motor is
             self.demand = self.target = self.actual()
+        halt = bool(controlword & 0x100) and self.state == "OPERATION ENABLED"
+        if halt and not self.halted:
+            # halt (controlword bit 8): the demand stops where the step output is
+            self.demand = self.target = self.stepped()
+        self.halted = halt
         self._publish()
 
     @property
@@ -176,7 +188,9 @@ class EmulatedDrive:
         # TPDO2 (position actual, following error actual) in its mapping's layout, every
         # n-th SYNC (its transmission type n); and at once with a following error
         fault = enabled and abs(self.following) > self.window
-        if self._syncs % self._actual_pdo.trans_type == 0 or fault:
+        stopped = self.demand == self.target and not self._stood
+        self._stood = self.demand == self.target
+        if self._syncs % self._actual_pdo.trans_type == 0 or fault or stopped:
             self._actual_pdo.data = bytearray(self._actual_struct.pack(actual, self.following))
             self._actual_pdo.transmit()
         self._syncs += 1
@@ -186,7 +200,7 @@ class EmulatedDrive:
             self.emcy_sent += 1
             self._publish()
             return
-        if enabled:
+        if enabled and not self.halted:
             self.target = self._target_struct.unpack_from(self._target_pdo.data)[0]
         if (self.demand == self.target) != bool(self._statusword and self._statusword & _TARGET_REACHED):
             self._publish()                          # target reached changed
@@ -196,6 +210,6 @@ class EmulatedDrive:
         """The pulses the step output plays over the SYNC period now
         beginning (signed), None while the output is off (not OPERATION
         ENABLED in cyclic synchronous position)."""
-        if self.state != "OPERATION ENABLED" or self.mode != CSP:
+        if self.state != "OPERATION ENABLED" or self.mode != CSP or self.halted:
             return None
         return self.target - self.demand

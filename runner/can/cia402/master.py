@@ -73,6 +73,11 @@ class DriveMaster:
         self._rpdo2.data = bytearray(self._rpdo2_struct.pack(position))
         self._rpdo2.transmit()
 
+    def halt(self, on: bool) -> None:
+        """Set or clear the controlword's halt bit (bit 8) by RPDO1."""
+        if not self.node.is_faulted():
+            self.node.controlword = 0x000F | (0x0100 if on else 0)
+
     def reset_fault(self) -> None:
         """A fault reset and back to OPERATION ENABLED (controlword by RPDO1)."""
         if self.node.is_faulted():

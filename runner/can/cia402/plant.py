@@ -14,11 +14,15 @@ plant that runs (the kinematic gantry, or any other behind the interface):
   value (TPDO2) is the wrapped plant's position (``Plant.position_m``), so a
   motor that loses steps shows as a following error, and beyond the window
   as EMCY 0x8611 and a drive in FAULT.
-- The PLC's pulse-output feedback is what the drives have done: ``Count`` is
-  the generator's count one SYNC period late (the drive reaches each target
-  one period after it is sent), so a move is Done when the drive is there
-  and every move ends on the pulse it ends on with a pulse train;
-  ``Running`` while the generator or a drive's step output still moves.
+- The PLC's pulse-output feedback is what the drives have done: the drive
+  reaches each target one SYNC period after it is sent, and ``Count`` is the
+  generator's count along the drive's way there (exact at the period's end),
+  so a move is Done when the drive is there and every move ends on the pulse
+  it ends on with a pulse train; ``Running`` while the generator or a
+  drive's step output still moves.  When the PLC cuts an output with pulses
+  it has not counted yet (a fault), the master halts the drive (controlword
+  bit 8) where its step output is, so the PLC's count is where the axis
+  stands, and the next move goes on from there.
 - The PLC's CAN inputs of the drives: ``Drives402``, each drive's
   statusword, position actual, following error and heartbeat (lost after
   three producer periods).  ``XDriveReset``/``YDriveReset`` make the master
@@ -60,7 +64,8 @@ class Cia402Plant(Plant):
         self.bus = DriveBus(spec, log)
         try:
             self.generator = {a: PulseOutput(params.max_pulse_hz, 0, log=False) for a in AXES}
-            self.drives = {a: EmulatedDrive(i + 1, self.bus.drives, lambda i=i: self._actual(i))
+            self.drives = {a: EmulatedDrive(i + 1, self.bus.drives, lambda i=i: self._actual(i),
+                                            lambda a=a: self._stepped(a))
                            for i, a in enumerate(AXES)}
             # the master reads the same EDS: its dictionary, resolved for the node, is the drive's
             self.masters = {a: DriveMaster(i + 1, self.bus.master, self.drives[a].node.object_dictionary)
@@ -76,10 +81,13 @@ class Cia402Plant(Plant):
         except BaseException:
             self.bus.close()
             raise
-        self._offset = {a: 0 for a in AXES}           # target = generator + offset (a reset re-bases it)
-        self._feed = {a: 0 for a in AXES}             # the PLC's Count: the generator's, a SYNC late
-        self._sampled = {a: 0 for a in AXES}
+        self._offset = {a: 0 for a in AXES}           # target = generator + offset (re-based after a halt)
+        self._c0 = {a: 0 for a in AXES}               # the generator's Count where the drive's segment starts
+        self._c1 = {a: 0 for a in AXES}               # ... and where it ends
+        self._seg = {a: (0, 0, 0) for a in AXES}      # the segment: (|pulses|, step Count at its start, start position)
+        self._halted = {a: False for a in AXES}
         self._enabled = {a: False for a in AXES}
+        self._rose = {a: False for a in AXES}
         self._registers = {a: (False, 0.0, True, 0, 0.0, True, 0, False) for a in AXES}
         self._inner_inputs = dict(inner.initial_inputs())
         self._reset_was = {a: False for a in AXES}
@@ -89,34 +97,94 @@ class Cia402Plant(Plant):
     def _actual(self, i: int) -> int:
         return round(self.inner.position_m()[i] * self._spm) - self._home[i]
 
+    def _done_in_segment(self, axis: str) -> int:
+        """Pulses the step output has played of the drive's segment now."""
+        pulses, count0, _ = self._seg[axis]
+        if not pulses or not self._registers[axis][0]:
+            return pulses if self._registers[axis][0] else 0
+        return min(pulses, max(0, int(self._inner_inputs[axis.upper() + "Count"]) - count0))
+
+    def _stepped(self, axis: str) -> int:
+        """Where the step output has taken the motor: the segment's start and its pulses played."""
+        pulses, _, start = self._seg[axis]
+        done = self._done_in_segment(axis)
+        return start + (done if self._registers[axis][2] else -done) if pulses else start
+
+    def _feed(self, axis: str) -> int:
+        """The PLC's Count: the generator's, along the drive's segment (its pulses
+        played scaled to the generator's count), so a move is Done when the drive
+        is there."""
+        pulses = self._seg[axis][0]
+        c0, c1 = self._c0[axis], self._c1[axis]
+        if not pulses:
+            return c0
+        return c0 + (c1 - c0) * self._done_in_segment(axis) // pulses
+
     def _sync(self) -> None:
         for axis in AXES:
+            if self._halted[axis]:
+                continue
             gen = self.generator[axis]
-            self._feed[axis] = self._sampled[axis]
-            self._sampled[axis] = gen.count
+            self._c0[axis] = self._feed(axis)
+            # the generator restarts its Count in this interval when the PLC's Enable rose in it
+            self._c1[axis] = 0 if self._rose[axis] else gen.count
             self.masters[axis].send_target(gen.position + self._offset[axis])
         self.bus.master.sync.transmit()
         for axis in AXES:
             delta = self.drives[axis].segment()
+            start = self.drives[axis].demand
             # the step output's Count, which restarts at 0 when its Enable rises
             count = int(self._inner_inputs[axis.upper() + "Count"]) if self._registers[axis][0] else 0
             if not delta:
                 # standing still (or off): the output off, so that the queued rate is dropped
                 self._registers[axis] = (False, 0.0, True, 0, 0.0, True, 0, False)
+                self._seg[axis] = (0, 0, start)
+                if delta == 0:                        # nothing to step: the drive is there already
+                    self._c0[axis] = self._c1[axis]
+                else:                                 # the drive's output is off: it stays short
+                    self._c1[axis] = self._c0[axis]
             else:
                 # the segment's pulses evenly over the period, the last at its end; the same
                 # rate queued behind it, so that the next period's segment follows on
                 # without a stop and a start (it replaces the queue at the period's start)
                 f, forward = abs(delta) / self.sync_s, delta > 0
                 self._registers[axis] = (True, f, forward, (count + abs(delta)) % UDINT_MOD, f, forward, 1, True)
+                self._seg[axis] = (abs(delta), count, start)
+
+    def _edges(self, outputs: dict) -> None:
+        """The PLC's Enable of each axis: a fall with pulses it has not seen yet
+        (an abort) halts the drive where its step output is, so that the PLC's
+        count is where the motor stands; a rise restarts the Count at 0 and lets
+        the drive go on from where it stands."""
+        for axis in AXES:
+            enable = bool(outputs[_REGISTERS[axis][0]])
+            was, self._enabled[axis] = self._enabled[axis], enable
+            self._rose[axis] = enable and not was
+            if was and not enable and self._feed(axis) != self.generator[axis].count:
+                feed = self._feed(axis)
+                self.masters[axis].halt(True)
+                self._halted[axis] = True
+                self._registers[axis] = (False, 0.0, True, 0, 0.0, True, 0, False)
+                self._seg[axis] = (0, 0, self.drives[axis].demand)
+                self._c0[axis] = self._c1[axis] = feed
+            elif enable and not was:
+                if self._halted[axis]:
+                    self.masters[axis].halt(False)
+                    self._halted[axis] = False
+                self._offset[axis] = self.drives[axis].demand - self.generator[axis].position
+                self._c0[axis] = self._c1[axis] = 0
+                if not self._seg[axis][0]:
+                    self._seg[axis] = (0, 0, self.drives[axis].demand)
 
     def _resets(self, outputs: dict) -> None:
         for axis in AXES:
             want = bool(outputs.get(axis.upper() + "DriveReset", False))
             if want and not self._reset_was[axis] and self.masters[axis].node.is_faulted():
                 self.masters[axis].reset_fault()
+                self._halted[axis] = False
                 # enabled again where the motor stands: the targets go on from there
                 self._offset[axis] = self.drives[axis].demand - self.generator[axis].position
+                self._seg[axis] = (0, 0, self.drives[axis].demand)
             self._reset_was[axis] = want
 
     # -- Plant --------------------------------------------------------------------------
@@ -126,14 +194,10 @@ class Cia402Plant(Plant):
     def apply(self, outputs: dict[str, Value], t_s: float, dt_s: float) -> dict[str, Value]:
         self.bus.t = t_s
         self._resets(outputs)
+        self._edges(outputs)
         if self._k % self.sync_scans == 0:
             self._sync()
         self._k += 1
-        for axis in AXES:                             # a rising Enable restarts the PLC's Count at 0
-            enable = bool(outputs[_REGISTERS[axis][0]])
-            if enable and not self._enabled[axis]:
-                self._feed[axis] = self._sampled[axis] = 0
-            self._enabled[axis] = enable
         self.bus.run_periodic(t_s)
         drive_out = dict(outputs)
         for axis in AXES:
@@ -148,7 +212,7 @@ class Cia402Plant(Plant):
         for axis in AXES:
             a = axis.upper()
             master = self.masters[axis]
-            out[a + "Count"] = self._feed[axis]
+            out[a + "Count"] = self._feed(axis)
             out[a + "Running"] = self.generator[axis].running or inner[a + "Running"]
             out[a + "DriveStatus"] = master.statusword
             out[a + "DriveActual"] = master.position_actual
