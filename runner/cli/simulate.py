@@ -307,7 +307,8 @@ def format_result(result) -> str:
             d = c["drives"]
             emcy = "; ".join(f"{a.upper()} {', '.join(e)}" for a, e in d["emcy"].items() if e) or "none"
             lines.append(f"CiA 402 drives, SYNC every {d['sync_period_s'] * 1e3:g} ms: {d['frames']} frames "
-                         f"on the drive bus; EMCY: {emcy}; X {d['drive_states']['x']}, Y {d['drive_states']['y']}")
+                         f"on the drive bus ({d['bus_load']:.0%} of {d['bitrate'] / 1e3:g} kbit/s); EMCY: {emcy}; "
+                         f"X {d['drive_states']['x']}, Y {d['drive_states']['y']}")
         if c.get("trace"):
             lines.append(f"CAN trace: {c['trace']}")
     return "\n".join(lines) + "\n"

@@ -58,6 +58,7 @@ class Cia402Plant(Plant):
         self.dt = dt
         self.sync_scans = round(scans)
         self.sync_s = sync_s
+        self.bitrate = can_config.drive_bitrate
         self._spm = params.steps_per_m
         self._home = params.home_steps()
         window = max(1, round(config.plc.following_window_full_steps * config.drive.microstepping))
@@ -229,7 +230,10 @@ class Cia402Plant(Plant):
 
     def summary(self) -> dict:
         """What the drive bus did, for the run's report."""
+        simulated = self._k * self.dt
+        load = self.bus.bits / simulated if simulated > 0 else 0.0
         return {"sync_period_s": self.sync_s, "frames": self.bus.frames,
+                "bitrate": self.bitrate, "bus_load_bit_s": round(load), "bus_load": round(load / self.bitrate, 4),
                 "emcy": {a: [f"0x{code:04X} at {t:.3f} s" for t, code in self.masters[a].emcys] for a in AXES},
                 "drive_states": {a: self.masters[a].node.state for a in AXES}}
 
