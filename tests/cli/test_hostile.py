@@ -143,6 +143,24 @@ ARG_CASES = [
     (["xml", "--plc", "nowhere"], "no such directory"),
     (["figures", "--out", "figs", "--trace", "absent.csv"], "absent.csv"),
     (["figures", "--out", "figs", "--trace", "cfg/good.toml"], "not a pickarm trace"),
+    (["can"], "required"),
+    (["can", "decode"], "required"),
+    (["can", "nothing"], "invalid choice"),
+    (["can", "decode", "absent.asc"], "cannot read absent.asc"),
+    (["can", "decode", "cfg/good.toml"], "a CAN trace is one of"),
+    (["can", "decode", "fifo.log"], "fifo.log is a FIFO, not a regular file"),
+    (["can", "decode", "dir.asc"], "a directory, not a regular file"),
+    (["can", "frames", "--dbc", "cfg/good.toml"], "not a DBC"),
+    (["can", "frames", "--dbc", "absent.dbc"], "cannot read absent.dbc"),
+    (["simulate", "--can", "nosuch"], "can: unknown interface 'nosuch'"),
+    (["simulate", "--can", ":can0"], "expected INTERFACE[:CHANNEL]"),
+    (["simulate", "--can-fault", "busoff"], "expected KIND"),
+    (["simulate", "--can-fault", "delay@1"], "takes an argument"),
+    (["simulate", "--can-fault", "drive_hb:z@1"], "the axis is x or y"),
+    (["simulate", "--can-fault", "drive_hb:x@1"], "needs --drive cia402"),
+    (["simulate", "--can-replay", "cfg/good.toml"], "a CAN trace is one of"),
+    (["simulate", "--can-replay", "fifo.log"], "fifo.log is a FIFO, not a regular file"),
+    (["simulate", "--drive", "servo"], "invalid choice"),
 ]
 
 #: Outputs that are not new regular files: (argv, fragment).
@@ -160,6 +178,10 @@ OUTPUT_CASES = [
     (["simulate", "--trace", "fifo"], "it is a FIFO, not a regular file"),
     (["simulate", "--trace", "/dev/null"], "it is a character device, not a regular file"),
     (["simulate", "--trace", "file/t.csv"], "is a file, not a directory"),
+    (["simulate", "--can-log", "dir.asc"], "it is a directory, not a regular file"),
+    (["simulate", "--can-log", "fifo.log"], "it is a FIFO, not a regular file"),
+    (["simulate", "--can-log", "/dev/null"], "a CAN trace is one of"),
+    (["simulate", "--can-log", "file/t.blf"], "is a file, not a directory"),
 ]
 
 
@@ -174,6 +196,8 @@ def workdir(tmp_path, monkeypatch):
     (tmp_path / "stdir" / "pa_tables.st").mkdir(parents=True)
     (tmp_path / "file").write_text("x", encoding="utf-8")
     os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "dir.asc").mkdir()
+    os.mkfifo(tmp_path / "fifo.log")
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
