@@ -23,8 +23,6 @@ import contextlib
 import io
 import os
 import platform
-import shutil
-import subprocess
 import sys
 import tempfile
 from collections import Counter

@@ -160,13 +160,15 @@ def test_simulate_prints_the_same_notice_lines_without_json(warm_pou_entries, xd
 
 def test_prepare_fills_the_parse_cache_and_then_only_checks_it(warm_pou_entries, xdg, capsys):
     _seed_all_but_move2(warm_pou_entries, xdg)
+    files = len(hand_written_sources(PLC_DIR))
+    assert files >= 5                                            # the library, the cycle, the I/O map
     assert main(["prepare"]) == 0
     out, err = capsys.readouterr()
-    assert out == f"parse cache: 5 files, 0 already parsed, 5 parsed now ({xdg}/pickarm/blark)\n"
+    assert out == f"parse cache: {files} files, 0 already parsed, {files} parsed now ({xdg}/pickarm/blark)\n"
     assert START.match(err.splitlines()[0]) and DONE.match(err.splitlines()[1])
     assert main(["prepare", "--jobs", "1"]) == 0
     out, err = capsys.readouterr()
-    assert out == f"parse cache: 5 files, 5 already parsed, 0 parsed now ({xdg}/pickarm/blark)\n"
+    assert out == f"parse cache: {files} files, {files} already parsed, 0 parsed now ({xdg}/pickarm/blark)\n"
     assert err == ""
 
 

@@ -29,6 +29,7 @@ COMMANDS = {
     "run": ("runner.cli.simulate", "RUN"),
     "motor": ("runner.cli.motor", "MOTOR"),
     "prepare": ("runner.cli.prepare", "PREPARE"),
+    "can": ("runner.cli.can", "CAN"),
 }
 
 

@@ -52,6 +52,11 @@ BUILD_DIR = ROOT / "build"
 #: Rows of the default run: one to each drop position.
 DEFAULT_ROWS = 2
 
+#: ``--drive``: how each axis is driven.  ``pto``: the PLC's pulse outputs
+#: drive the plant's steppers; ``cia402``: a CiA 402 drive on the drives'
+#: CANopen bus plays them as positions (module, class of the plant wrapper).
+DRIVES = {"pto": None, "cia402": ("runner.can.cia402.plant", "Cia402Plant")}
+
 
 #: ``--loop``: ``python`` the reference loop (:func:`runner.sim.loop.run_loop`),
 #: ``c`` the C scan loop (:mod:`runner.sim.c_loop`), ``auto`` the C scan loop
@@ -73,16 +78,17 @@ def check_loop(loop: str, backend: PlcBackend, traced: bool) -> None:
 
 
 def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s: float,
-              cap_s: float, trace: TraceWriter | None = None, progress=None) -> RunRecord:
+              cap_s: float, trace: TraceWriter | None = None, progress=None, link=None) -> RunRecord:
     """Run the scans with the loop asked for (:data:`LOOPS`); both loops give
-    the same record.  A trace is written by the Python loop only."""
+    the same record.  A trace is written by the Python loop only.  ``link``:
+    the PLC's CAN link (:class:`runner.can.link.CanLink`), run by either loop."""
     check_loop(loop, backend, trace is not None)
     record = None
     if loop != "python" and trace is None:
         record = c_loop.try_run(backend, plant, operator, scan_time_s, cap_s, progress,
-                                required=loop == "c")
+                                required=loop == "c", link=link)
     if record is None:
-        record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress)
+        record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress, link)
     return record
 
 
@@ -168,6 +174,8 @@ class SimOptions:
     plc_dir: Path = PLC_DIR
     build_dir: Path = BUILD_DIR / "sim"
     loop: str = "auto"                      # one of LOOPS
+    can: object | None = None               # runner.can.link.CanOptions: the PLC on a CAN bus
+    drive: str = "pto"                      # one of DRIVES
 
 
 @dataclass
@@ -182,14 +190,32 @@ class SimResult:
     injected: dict[str, float]
     gantry: GantryState                     # the plant at the end of the run
     trace: Path | None = None
+    can: dict | None = None                 # what the CAN link did (runner.can.link.CanLink.summary)
 
     @property
     def faulted(self) -> bool:
-        return bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped")
+        return bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped", "replayed")
 
     @property
     def real_time_factor(self) -> float:
         return self.record.sim_time_s / self.record.wall_s if self.record.wall_s > 0 else math.inf
+
+
+def make_plant(config, options: SimOptions, dt: float, link=None) -> Plant:
+    """The plant of a run: the kinematic gantry with the run's faults, its
+    axes behind CiA 402 drives when ``options.drive`` says so (:data:`DRIVES`)."""
+    import importlib
+
+    if options.drive not in DRIVES:
+        raise PickarmError(f"unknown drive {options.drive!r} (choose from {', '.join(DRIVES)})")
+    params = GantryParams.from_config(config)
+    plant = Gantry(params, options.faults)
+    wrapper = DRIVES[options.drive]
+    if wrapper is None:
+        return plant
+    cls = getattr(importlib.import_module(wrapper[0]), wrapper[1])
+    return cls(plant, params, config, dt, injector=link.injector if link is not None else None,
+               log=link.log if link is not None else None)
 
 
 def prepare_program(sim_plan: SimPlan, plc_dir: Path, build_dir: Path) -> list[Path]:
@@ -270,30 +296,58 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     check_required(iomap)
     if backend is None:
         backend = select_backend(options.backend)
+    link = None
+    if options.can is not None:         # opened first: a bad interface or trace fails before the build
+        from runner.can.link import CanLink
+        link = CanLink(options.can, iomap, dt)
+        if link.replay_last_scan is not None and options.cap_s is None:
+            cap = (link.replay_last_scan + 1) * dt      # the recording's last scan
     trace = None
-    if options.trace is not None:       # opened first: a bad path fails before the build
-        from runner.sim.trace import TraceWriter
-        trace = TraceWriter(options.trace, [s.name for s in iomap.inputs],
-                            [s.name for s in iomap.outputs])
     bar = None
+    plant = None
     try:
+        if options.trace is not None:
+            from runner.sim.trace import TraceWriter
+            trace = TraceWriter(options.trace, [s.name for s in iomap.inputs],
+                                [s.name for s in iomap.outputs])
         check_loop(options.loop, backend, trace is not None)
         backend.load(prepare_program(sim_plan, plc_dir, options.build_dir), dt)
-        plant = Gantry(GantryParams.from_config(config), options.faults)
-        operator = Operator(rows, reset_after_s=options.reset_after_fault_s,
-                            stop_s=options.stop_s, resume_after_s=options.resume_after_s)
+        plant = make_plant(config, options, dt, link)
+        if link is not None and options.can.host != "script":
+            from runner.can.link import BusOperator
+            operator = BusOperator(rows, start_s=None)
+        else:
+            operator = Operator(rows, reset_after_s=options.reset_after_fault_s,
+                                stop_s=options.stop_s, resume_after_s=options.resume_after_s)
         bar = _progress_bar(estimate, dt, options.progress)
-        record = scan_loop(options.loop, backend, plant, operator, dt, cap, trace, bar)
+        record = scan_loop(options.loop, backend, plant, operator, dt, cap, trace, bar, link)
     except BaseException:
         if trace is not None:
             trace.discard()
+        if link is not None:
+            link.close(discard=True)
         raise
     finally:
         if bar is not None:
             bar.close()
+        if plant is not None and hasattr(plant, "close"):
+            plant.close()
     trace_path = trace.close() if trace is not None else None
-    return measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
-                   csim.path_kernel(), csim.blended_kernel())
+    can = None
+    if link is not None and link.replay_last_scan is not None and record.stop_reason == "time cap" \
+            and record.scans > link.replay_last_scan:
+        record.stop_reason = "replayed"          # the recording's end, where a replay ends
+    if link is not None:
+        can = link.summary()
+        if hasattr(plant, "summary"):
+            can["drives"] = plant.summary()
+        can["trace"] = link.close()
+    elif hasattr(plant, "summary"):
+        can = {"drives": plant.summary()}
+    result = measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
+                     csim.path_kernel(), csim.blended_kernel())
+    result.can = can
+    return result
 
 
 def measure(backend_name: str, rows: int, dt: float, record: RunRecord, ref: Reference,

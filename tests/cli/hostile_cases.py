@@ -32,7 +32,12 @@ def _key_cases() -> list[tuple[str, str, str]]:
             rng = f.metadata.get("range")
             if rng is None:
                 cases.append((f"[{section}]\n{f.name} = 3\n", key, "must be a string"))
-                cases.append((f"[{section}]\n{f.name} = \"nonsense\"\n", key, "must be one of"))
+                if "pattern" in f.metadata:     # a free name: refused when it holds what it may not
+                    cases.append((f"[{section}]\n{f.name} = \"no spaces\"\n", key,
+                                  f"must be {f.metadata['pattern'].describe}"))
+                    cases.append((f"[{section}]\n{f.name} = \"\"\n", key, "must be"))
+                else:
+                    cases.append((f"[{section}]\n{f.name} = \"nonsense\"\n", key, "must be one of"))
                 continue
             integer = f.type == "int"
             low = rng.low - 1 if integer else (rng.low - abs(rng.low) * 0.5 - 1e-3)
@@ -140,6 +145,24 @@ ARG_CASES = [
     (["prepare", "--jobs", "two"], "is not a whole number"),
     (["figures", "--out", "figs", "--trace", "absent.csv"], "absent.csv"),
     (["figures", "--out", "figs", "--trace", "cfg/good.toml"], "not a pickarm trace"),
+    (["can"], "required"),
+    (["can", "decode"], "required"),
+    (["can", "nothing"], "invalid choice"),
+    (["can", "decode", "absent.asc"], "cannot read absent.asc"),
+    (["can", "decode", "cfg/good.toml"], "a CAN trace is one of"),
+    (["can", "decode", "fifo.log"], "fifo.log is a FIFO, not a regular file"),
+    (["can", "decode", "dir.asc"], "a directory, not a regular file"),
+    (["can", "frames", "--dbc", "cfg/good.toml"], "not a DBC"),
+    (["can", "frames", "--dbc", "absent.dbc"], "cannot read absent.dbc"),
+    (["simulate", "--can", "nosuch"], "can: unknown interface 'nosuch'"),
+    (["simulate", "--can", ":can0"], "expected INTERFACE[:CHANNEL]"),
+    (["simulate", "--can-fault", "busoff"], "expected KIND"),
+    (["simulate", "--can-fault", "delay@1"], "takes an argument"),
+    (["simulate", "--can-fault", "drive_hb:z@1"], "the axis is x or y"),
+    (["simulate", "--can-fault", "drive_hb:x@1"], "needs --drive cia402"),
+    (["simulate", "--can-replay", "cfg/good.toml"], "a CAN trace is one of"),
+    (["simulate", "--can-replay", "fifo.log"], "fifo.log is a FIFO, not a regular file"),
+    (["simulate", "--drive", "servo"], "invalid choice"),
 ]
 
 #: Outputs that are not new regular files: (argv, fragment).
@@ -157,6 +180,10 @@ OUTPUT_CASES = [
     (["simulate", "--trace", "fifo"], "it is a FIFO, not a regular file"),
     (["simulate", "--trace", "/dev/null"], "it is a character device, not a regular file"),
     (["simulate", "--trace", "file/t.csv"], "is a file, not a directory"),
+    (["simulate", "--can-log", "dir.asc"], "it is a directory, not a regular file"),
+    (["simulate", "--can-log", "fifo.log"], "it is a FIFO, not a regular file"),
+    (["simulate", "--can-log", "/dev/null"], "a CAN trace is one of"),
+    (["simulate", "--can-log", "file/t.blf"], "is a file, not a directory"),
 ]
 
 
@@ -185,6 +212,8 @@ def prepare(root: Path) -> None:
     (root / "badst").mkdir()
     (root / "badst" / "bad.st").write_text("PROGRAM P\nVAR x : ; END_VAR\nEND_PROGRAM\n", encoding="utf-8")
     os.mkfifo(root / "fifo")
+    (root / "dir.asc").mkdir()
+    os.mkfifo(root / "fifo.log")
 
 
 def _file_path(name: str, content) -> tuple[str, tuple[str, bytes] | None]:

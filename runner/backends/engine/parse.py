@@ -392,9 +392,11 @@ def _end_pool(pool, before: set) -> None:
     ours = set(multiprocessing.active_children()) - before
     for process in ours:
         process.terminate()
-    for process in ours:
-        process.join(timeout=1.0)
     pool.shutdown(wait=False, cancel_futures=True)
+    # the pool's manager may have started a worker meanwhile: end what is left
+    for process in ours | (set(multiprocessing.active_children()) - before):
+        process.terminate()
+        process.join(timeout=5.0)
 
 
 # ---------------------------------------------------------------- files
