@@ -64,8 +64,8 @@ from runner.signals import (
 
 CSIM_DIR = Path(__file__).resolve().parent
 #: The C sources of the library, and the headers they include (both in the key).
-SOURCE_FILES = ("plant.c", "loop.c", "pathdev.c")
-HEADER_FILES = ("plant.h", "loop.h", "pathdev.h")
+SOURCE_FILES = ("stepper.c", "plant.c", "loop.c", "pathdev.c")
+HEADER_FILES = ("stepper.h", "plant.h", "loop.h", "pathdev.h")
 
 #: gcc flags: -O3 without -ffast-math keeps IEEE semantics; -ffp-contract=off
 #: keeps one IEEE operation per C operator (no fused multiply-add), so the C
@@ -88,6 +88,34 @@ RUN_CHUNK, RUN_DONE, RUN_FAULT, RUN_STOPPED, RUN_ERROR = 0, 1, 2, 3, -1
 
 
 # ---------------------------------------------------------------- struct mirrors
+
+class StepperParams(ctypes.Structure):
+    """stepper.h pa_stepper_params: runner.plant.stepper.AxisParams."""
+    _fields_ = [(name, ctypes.c_double) for name in (
+        "resistance_ohm", "inductance_h", "km_n_m_per_a", "detent_n_m", "supply_v", "current_a",
+        "current_tau_s", "band_a", "inertia_kg_m2", "viscous_n_m_s", "coulomb_n_m", "gravity_n_m",
+        "efficiency", "time_step_s")] + [
+        ("rotor_teeth", ctypes.c_int32), ("microstepping", ctypes.c_int32),
+        ("chopper", ctypes.c_int32), ("track_energy", ctypes.c_int32)]
+
+
+class StepperState(ctypes.Structure):
+    """stepper.h pa_stepper_state: runner.plant.stepper.AxisState."""
+    _fields_ = [("t", ctypes.c_double), ("theta", ctypes.c_double), ("omega", ctypes.c_double),
+                ("i_a", ctypes.c_double), ("i_b", ctypes.c_double), ("energy_in_j", ctypes.c_double),
+                ("n", ctypes.c_int64), ("sw_a", ctypes.c_int32), ("sw_b", ctypes.c_int32)]
+
+
+class StepperStats(ctypes.Structure):
+    """stepper.h pa_stepper_stats: runner.plant.stepper.ScanStats."""
+    _fields_ = [("steps", ctypes.c_int64), ("lag_sum", ctypes.c_double), ("lag_peak", ctypes.c_double),
+                ("pos_max", ctypes.c_double), ("pos_min", ctypes.c_double)]
+
+
+class StepEvent(ctypes.Structure):
+    """stepper.h pa_step_event: one (time, step) of StepperAxis.advance."""
+    _fields_ = [("t", ctypes.c_double), ("step", ctypes.c_int64)]
+
 
 class Burst(ctypes.Structure):
     """plant.h pa_burst: one PulseTrainLog burst."""
@@ -169,10 +197,12 @@ EVENT = struct.Struct("=dq")
 TIME = struct.Struct("=d")
 CHANGE = struct.Struct(f"=d{len(RECORDER_KEYS)}i4x")
 
-MIRRORS = {"pa_burst": Burst, "pa_event": Event, "pa_registers": Registers, "pa_fault": CFault,
-            "pa_gantry_params": CGantryParams, "pa_plant_inputs": PlantInputs,
-            "pa_axis_state": CAxisState, "pa_gantry_state": CGantryState,
-            "pa_loop_params": LoopParams, "pa_change": Change, "pa_span": Span}
+MIRRORS = {"pa_stepper_params": StepperParams, "pa_stepper_state": StepperState,
+           "pa_stepper_stats": StepperStats, "pa_step_event": StepEvent,
+           "pa_burst": Burst, "pa_event": Event, "pa_registers": Registers, "pa_fault": CFault,
+           "pa_gantry_params": CGantryParams, "pa_plant_inputs": PlantInputs,
+           "pa_axis_state": CAxisState, "pa_gantry_state": CGantryState,
+           "pa_loop_params": LoopParams, "pa_change": Change, "pa_span": Span}
 
 #: The C enumerations' names (NULL-terminated string arrays in the library)
 #: and the Python definitions they must equal.
@@ -187,6 +217,16 @@ NAME_TABLES = {
 
 _P = ctypes.c_void_p
 _DECLARATIONS = {
+    # stepper.h
+    "pa_stepper_new": (_P, [ctypes.POINTER(StepperParams), ctypes.c_int64]),
+    "pa_stepper_delete": (None, [_P]),
+    "pa_stepper_advance": (None, [_P, ctypes.c_double, _P, ctypes.c_size_t]),
+    "pa_stepper_set_load": (None, [_P, ctypes.c_double]),
+    "pa_stepper_state_of": (None, [_P, ctypes.POINTER(StepperState)]),
+    "pa_stepper_take_stats": (None, [_P, ctypes.POINTER(StepperStats)]),
+    "pa_stepper_substeps": (ctypes.c_int64, [_P]),
+    "pa_stepper_position": (ctypes.c_double, [_P]),
+    "pa_stepper_command": (ctypes.c_double, [_P]),
     # plant.h
     "pa_gantry_new": (_P, [ctypes.POINTER(CGantryParams), ctypes.POINTER(CFault), ctypes.c_int]),
     "pa_gantry_delete": (None, [_P]),
@@ -361,6 +401,88 @@ def _array(address: int | None, count: int, layout: struct.Struct) -> list[tuple
     if not count:
         return []
     return list(layout.iter_unpack(ctypes.string_at(address, count * layout.size)))
+
+
+# ---------------------------------------------------------------- the C stepper
+
+def stepper_params(p) -> StepperParams:
+    """The C record of a :class:`runner.plant.stepper.AxisParams`."""
+    from codegen.config import CHOPPERS
+    c = StepperParams()
+    for name, kind in StepperParams._fields_:
+        if kind is ctypes.c_double:            # the AxisParams field of the same name
+            setattr(c, name, getattr(p, name))
+    c.rotor_teeth, c.microstepping = p.rotor_teeth, p.microstepping
+    c.chopper = CHOPPERS.index(p.chopper)
+    return c
+
+
+class CStepper:
+    """The C twin of :class:`runner.plant.stepper.StepperAxis` (``stepper.c``),
+    always with its scan statistics: an opaque ``pa_stepper *``, freed by
+    :meth:`close` or when the object goes.  ``advance``, ``state``,
+    ``take_stats`` and the positions answer as the Python axis does, for the
+    tests and for runs that want the model without a plant."""
+
+    def __init__(self, params, start_microsteps: int = 0, *, track_energy: bool = False,
+                 lib: ctypes.CDLL | None = None) -> None:
+        lib = lib if lib is not None else get_lib()
+        c = stepper_params(params)
+        c.track_energy = bool(track_energy)
+        handle = lib.pa_stepper_new(ctypes.byref(c), int(start_microsteps))
+        if not handle:
+            raise ValueError("pa_stepper_new refused the parameters")
+        self.p = params
+        self._lib = lib
+        self._handle = handle
+        self._close = weakref.finalize(self, lib.pa_stepper_delete, handle)
+        self._load = 0.0
+
+    def close(self) -> None:
+        self._close()
+
+    def advance(self, t1: float, events=()) -> None:
+        """Integrate to ``t1`` applying ``events``, ``(time, +1 | -1)`` in time order."""
+        n = len(events)
+        array = (StepEvent * max(1, n))(*events) if n else None
+        self._lib.pa_stepper_advance(self._handle, t1, array, n)
+
+    @property
+    def load_torque_n_m(self) -> float:
+        return self._load
+
+    @load_torque_n_m.setter
+    def load_torque_n_m(self, value: float) -> None:
+        self._load = float(value)
+        self._lib.pa_stepper_set_load(self._handle, self._load)
+
+    @property
+    def state(self):
+        """The state now, as a :class:`runner.plant.stepper.AxisState`."""
+        from runner.plant.stepper import AxisState
+        s = StepperState()
+        self._lib.pa_stepper_state_of(self._handle, ctypes.byref(s))
+        return AxisState(s.t, s.theta, s.omega, s.i_a, s.i_b, s.n, s.sw_a, s.sw_b, s.energy_in_j)
+
+    def take_stats(self):
+        """:meth:`runner.plant.stepper.StepperAxis.take_stats`."""
+        from runner.plant.stepper import ScanStats
+        st = StepperStats()
+        self._lib.pa_stepper_take_stats(self._handle, ctypes.byref(st))
+        return ScanStats(st.steps, st.lag_sum, st.lag_peak, st.pos_max, st.pos_min)
+
+    @property
+    def substeps(self) -> int:
+        return self._lib.pa_stepper_substeps(self._handle)
+
+    def position_full_steps(self) -> float:
+        return self._lib.pa_stepper_position(self._handle)
+
+    def command_full_steps(self) -> float:
+        return self._lib.pa_stepper_command(self._handle)
+
+    def lag_full_steps(self) -> float:
+        return self.command_full_steps() - self.position_full_steps()
 
 
 # ---------------------------------------------------------------- the C gantry

@@ -5,6 +5,7 @@
 
 #include "loop.h"
 #include "pathdev.h"
+#include "stepper.h"
 
 /* Register order inside one axis block: pa_register_names. */
 enum { R_ENABLE, R_FREQ, R_DIR, R_PRESET, R_NEXT_FREQ, R_NEXT_DIR, R_NEXT_COUNT, R_NEXT_VALID };
@@ -204,7 +205,9 @@ PA_API size_t pa_sizeof(const char *type) {
         {"pa_gantry_params", sizeof(pa_gantry_params)}, {"pa_plant_inputs", sizeof(pa_plant_inputs)},
         {"pa_axis_state", sizeof(pa_axis_state)}, {"pa_gantry_state", sizeof(pa_gantry_state)},
         {"pa_loop_params", sizeof(pa_loop_params)}, {"pa_change", sizeof(pa_change)},
-        {"pa_span", sizeof(pa_span)}};
+        {"pa_span", sizeof(pa_span)}, {"pa_stepper_params", sizeof(pa_stepper_params)},
+        {"pa_stepper_state", sizeof(pa_stepper_state)}, {"pa_stepper_stats", sizeof(pa_stepper_stats)},
+        {"pa_step_event", sizeof(pa_step_event)}};
     for (size_t i = 0; i < sizeof sizes / sizeof sizes[0]; i++)
         if (strcmp(sizes[i].name, type) == 0) return sizes[i].size;
     return 0;

@@ -19,7 +19,9 @@
 #include <stdint.h>
 
 /* Exported from the library; everything else is hidden (-fvisibility=hidden). */
+#ifndef PA_API
 #define PA_API __attribute__((visibility("default")))
+#endif
 
 /* One burst of equally spaced pulses: PulseTrainLog.bursts[i]. */
 typedef struct {

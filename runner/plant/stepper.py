@@ -239,6 +239,23 @@ class Trace:
     torque: list[float] = field(default_factory=list)
 
 
+@dataclass
+class ScanStats:
+    """What one axis did over the integration steps since the stats were last
+    taken (:meth:`StepperAxis.take_stats`), measured at the end of every RK4
+    step: how many steps, the sum of the lag (command - position, full steps),
+    the largest |lag|, and the highest and lowest position (full steps).  The
+    plant takes them once per scan, so that a run keeps a few numbers per
+    scan instead of a sample per integration step, and the metrics still see
+    every step's extremes."""
+
+    steps: int = 0
+    lag_sum: float = 0.0
+    lag_peak: float = 0.0
+    pos_max: float = -math.inf
+    pos_min: float = math.inf
+
+
 def reference_table(p: AxisParams) -> tuple[tuple[float, float], ...]:
     """(i_A, i_B) references for each microstep of one electrical cycle."""
     m, ipk = p.microstepping, p.peak_current_a
@@ -261,12 +278,13 @@ class StepperAxis:
     ``events`` are ``(time, step)`` pairs in time order within that span, each
     one microstep (``step`` +1 forward, -1 backward), as a pulse-train/direction
     output emits them.  A record of every ``record_every``-th integration step
-    goes to :attr:`trace` when ``record_every`` is given.
+    goes to :attr:`trace` when ``record_every`` is given, and with ``stats``
+    every step updates :attr:`stats` (:class:`ScanStats`).
     """
 
     def __init__(self, params: AxisParams, start_microsteps: int = 0, *,
                  load_torque_n_m: float = 0.0, track_energy: bool = False,
-                 record_every: int | None = None) -> None:
+                 record_every: int | None = None, stats: bool = False) -> None:
         self.p = params
         self.refs = reference_table(params)
         self.cycle = len(self.refs)
@@ -281,6 +299,13 @@ class StepperAxis:
         self.trace = Trace() if record_every else None
         self._since_record = 0
         self.substeps = 0
+        #: the steps' statistics since the last take_stats(), when asked for
+        self.stats = ScanStats() if stats else None
+
+    def take_stats(self) -> ScanStats:
+        """The statistics since the last call, and a fresh start."""
+        out, self.stats = self.stats, ScanStats()
+        return out
 
     # -- positions -------------------------------------------------------------
     def position_full_steps(self) -> float:
@@ -408,6 +433,7 @@ class StepperAxis:
         th, w, ia, ib, e_in = s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j
         h2, h6 = 0.5 * h, h / 6.0
         rec, every = self.trace is not None, self.record_every
+        st, cmd = self.stats, s.n / p.microstepping
         t = s.t
         for _ in range(n):
             d1 = f(th, w, ia, ib)
@@ -421,6 +447,16 @@ class StepperAxis:
             if energy:
                 e_in += h6 * (d1[4] + 2.0 * (d2[4] + d3[4]) + d4[4])
             t += h
+            if st is not None:
+                pos = (nr * th - _QUARTER) / _HALF
+                lag = cmd - pos
+                st.lag_sum += lag
+                if abs(lag) > st.lag_peak:
+                    st.lag_peak = abs(lag)
+                if pos > st.pos_max:
+                    st.pos_max = pos
+                if pos < st.pos_min:
+                    st.pos_min = pos
             if rec:
                 self._since_record += 1
                 if self._since_record >= every:
@@ -428,6 +464,8 @@ class StepperAxis:
                     s.theta, s.omega, s.i_a, s.i_b = th, w, ia, ib
                     self._record(t)
         s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j = th, w, ia, ib, e_in
+        if st is not None:
+            st.steps += n
         self.substeps += n
 
     def _hysteresis(self, t_end: float, h_max: float) -> None:
@@ -481,6 +519,7 @@ class StepperAxis:
             return g0 / (g0 - g1)
 
         y = (s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j)
+        st, cmd = self.stats, s.n / p.microstepping
         t = s.t
         n_steps = 0
         while t_end - t > 1e-15:
@@ -506,6 +545,16 @@ class StepperAxis:
             y = y1
             t += h
             n_steps += 1
+            if st is not None:
+                pos = (nr * y[0] - _QUARTER) / _HALF
+                lag = cmd - pos
+                st.lag_sum += lag
+                if abs(lag) > st.lag_peak:
+                    st.lag_peak = abs(lag)
+                if pos > st.pos_max:
+                    st.pos_max = pos
+                if pos < st.pos_min:
+                    st.pos_min = pos
             if rec:
                 self._since_record += 1
                 if self._since_record >= every:
@@ -513,6 +562,8 @@ class StepperAxis:
                     s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j = y
                     self._record(t)
         s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j = y
+        if st is not None:
+            st.steps += n_steps
         self.substeps += n_steps
 
 

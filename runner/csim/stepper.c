@@ -1,0 +1,331 @@
+/* pickarm: the dynamic stepper axis, the C twin of runner/plant/stepper.py
+ * (see stepper.h).  Every function names the Python it mirrors; keep both in
+ * step.  The right-hand sides, the RK4 stages, the hysteresis bridges'
+ * switch location and the statistics are the Python expressions in the same
+ * order of IEEE operations (no fused multiply-add: -ffp-contract=off), and
+ * sin/cos are the libm's that Python's math module calls. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "stepper.h"
+
+/* stepper.py FRICTION_WIDTH_RAD_S */
+#define PA_FRICTION_WIDTH_RAD_S 0.05
+#define PA_PI 3.141592653589793
+#define QUARTER (PA_PI / 4.0)
+#define HALF (PA_PI / 2.0)
+
+struct pa_stepper {
+    pa_stepper_params p;
+    pa_stepper_state s;
+    pa_stepper_stats stats;
+    double load_torque_n_m;
+    int64_t substeps;
+    int64_t cycle;             /* 4 x microstepping: reference_table's length */
+    double *ref_a, *ref_b;     /* reference_table */
+};
+
+/* StepperAxis._rhs_constants */
+typedef struct {
+    double nr, km, td, r, inv_l, inv_j, b, cslope, tc, gmid, gslope, ghalf;
+} rhs_constants;
+
+static rhs_constants constants(const pa_stepper_params *p) {
+    rhs_constants c;
+    c.nr = (double)p->rotor_teeth;
+    c.km = p->km_n_m_per_a;
+    c.td = p->detent_n_m;
+    c.r = p->resistance_ohm;
+    c.inv_l = 1.0 / p->inductance_h;
+    c.inv_j = 1.0 / p->inertia_kg_m2;
+    c.b = p->viscous_n_m_s;
+    c.cslope = p->coulomb_n_m / PA_FRICTION_WIDTH_RAD_S;
+    c.tc = p->coulomb_n_m;
+    c.gmid = p->gravity_n_m * 0.5 * (1.0 / p->efficiency + p->efficiency);
+    c.gslope = p->gravity_n_m * 0.5 * (1.0 / p->efficiency - p->efficiency) / PA_FRICTION_WIDTH_RAD_S;
+    c.ghalf = p->gravity_n_m * 0.5 * (1.0 / p->efficiency - p->efficiency);
+    return c;
+}
+
+static int64_t index_of(const pa_stepper *s, int64_t n) {
+    int64_t k = n % s->cycle;                      /* Python's % is never negative */
+    return k < 0 ? k + s->cycle : k;
+}
+
+/* reference_table */
+static void reference_table(pa_stepper *s) {
+    const pa_stepper_params *p = &s->p;
+    int64_t m = p->microstepping;
+    double ipk = sqrt(2.0) * p->current_a;
+    for (int64_t k = 0; k < 4 * m; k++) {
+        if (k % m == 0) {
+            int64_t q = k / m;
+            s->ref_a[k] = p->current_a * ((q == 0 || q == 3) ? 1.0 : -1.0);
+            s->ref_b[k] = p->current_a * ((q == 0 || q == 1) ? 1.0 : -1.0);
+        } else {
+            double a = QUARTER + (double)k * HALF / (double)m;
+            s->ref_a[k] = ipk * cos(a);
+            s->ref_b[k] = ipk * sin(a);
+        }
+    }
+}
+
+/* StepperAxis.__init__ */
+PA_API pa_stepper *pa_stepper_new(const pa_stepper_params *p, int64_t start_microsteps) {
+    if (!p || !(p->inductance_h > 0 && p->inertia_kg_m2 > 0 && p->time_step_s > 0
+                && p->rotor_teeth >= 1 && p->microstepping >= 1 && p->efficiency > 0)
+            || p->chopper < 0 || p->chopper >= PA_CHOPPERS)
+        return NULL;
+    pa_stepper *s = calloc(1, sizeof *s);
+    if (!s) return NULL;
+    s->p = *p;
+    s->cycle = 4 * (int64_t)p->microstepping;
+    s->ref_a = malloc((size_t)s->cycle * sizeof *s->ref_a);
+    s->ref_b = malloc((size_t)s->cycle * sizeof *s->ref_b);
+    if (!s->ref_a || !s->ref_b) {
+        pa_stepper_delete(s);
+        return NULL;
+    }
+    reference_table(s);
+    int64_t k = index_of(s, start_microsteps);
+    double full_steps = (double)start_microsteps / (double)p->microstepping;
+    s->s.theta = (QUARTER + full_steps * HALF) / (double)p->rotor_teeth;   /* AxisParams.theta_at */
+    s->s.i_a = s->ref_a[k];
+    s->s.i_b = s->ref_b[k];
+    s->s.n = start_microsteps;
+    s->s.sw_a = s->s.sw_b = 1;
+    s->stats = (pa_stepper_stats){0, 0.0, 0.0, -INFINITY, INFINITY};
+    return s;
+}
+
+PA_API void pa_stepper_delete(pa_stepper *s) {
+    if (!s) return;
+    free(s->ref_a);
+    free(s->ref_b);
+    free(s);
+}
+
+PA_API void pa_stepper_set_load(pa_stepper *s, double load_torque_n_m) { s->load_torque_n_m = load_torque_n_m; }
+PA_API void pa_stepper_state_of(const pa_stepper *s, pa_stepper_state *out) { *out = s->s; }
+PA_API int64_t pa_stepper_substeps(const pa_stepper *s) { return s->substeps; }
+
+/* StepperAxis.take_stats */
+PA_API void pa_stepper_take_stats(pa_stepper *s, pa_stepper_stats *out) {
+    *out = s->stats;
+    s->stats = (pa_stepper_stats){0, 0.0, 0.0, -INFINITY, INFINITY};
+}
+
+/* StepperAxis.position_full_steps (AxisParams.full_steps_at) */
+PA_API double pa_stepper_position(const pa_stepper *s) {
+    return ((double)s->p.rotor_teeth * s->s.theta - QUARTER) / HALF;
+}
+
+/* StepperAxis.command_full_steps */
+PA_API double pa_stepper_command(const pa_stepper *s) {
+    return (double)s->s.n / (double)s->p.microstepping;
+}
+
+/* the statistics' update after one RK4 step (the `st is not None` blocks) */
+static inline void note_step(pa_stepper_stats *st, double nr, double th, double cmd) {
+    double pos = (nr * th - QUARTER) / HALF;
+    double lag = cmd - pos;
+    st->lag_sum += lag;
+    if (fabs(lag) > st->lag_peak) st->lag_peak = fabs(lag);
+    if (pos > st->pos_max) st->pos_max = pos;
+    if (pos < st->pos_min) st->pos_min = pos;
+}
+
+/* The load torque of both right-hand sides: friction and gravity through the screw. */
+static inline double load_of(const rhs_constants *c, double w) {
+    if (w > PA_FRICTION_WIDTH_RAD_S) return c->tc + c->gmid + c->ghalf;
+    if (w < -PA_FRICTION_WIDTH_RAD_S) return -c->tc + c->gmid - c->ghalf;
+    return (c->cslope + c->gslope) * w + c->gmid;
+}
+
+typedef struct { double th, w, ia, ib, e; } rk_state;
+
+/* _averaged's f */
+static inline rk_state f_averaged(const rhs_constants *c, double hold_a, double hold_b, double lt,
+                                  double vmax, double t_load, double th, double w, double ia, double ib) {
+    double x = c->nr * th;
+    double sn = sin(x);
+    double cs = cos(x);
+    double ea = -c->km * w * sn;
+    double eb = c->km * w * cs;
+    double va = hold_a + ea - lt * ia;
+    if (va > vmax) va = vmax;
+    else if (va < -vmax) va = -vmax;
+    double vb = hold_b + eb - lt * ib;
+    if (vb > vmax) vb = vmax;
+    else if (vb < -vmax) vb = -vmax;
+    double te = c->km * (ib * cs - ia * sn) - c->td * 4.0 * sn * cs * (cs * cs - sn * sn);
+    double load = load_of(c, w);
+    double dw = (te - c->b * w - load - t_load) * c->inv_j;
+    return (rk_state){w, dw, (va - c->r * ia - ea) * c->inv_l, (vb - c->r * ib - eb) * c->inv_l,
+                      va * ia + vb * ib};
+}
+
+/* StepperAxis._averaged: n RK4 steps of length h with the averaged chopper. */
+static void averaged(pa_stepper *s, double h, int64_t n) {
+    const pa_stepper_params *p = &s->p;
+    pa_stepper_state *st = &s->s;
+    rhs_constants c = constants(p);
+    int64_t k = index_of(s, st->n);
+    double ra = s->ref_a[k], rb = s->ref_b[k];
+    double vmax = p->supply_v;
+    double lt = p->inductance_h / p->current_tau_s;
+    double hold_a = c.r * ra + lt * ra, hold_b = c.r * rb + lt * rb;
+    double t_load = s->load_torque_n_m;
+    int energy = p->track_energy;
+    double th = st->theta, w = st->omega, ia = st->i_a, ib = st->i_b, e_in = st->energy_in_j;
+    double h2 = 0.5 * h, h6 = h / 6.0;
+    double cmd = (double)st->n / (double)p->microstepping;
+    for (int64_t j = 0; j < n; j++) {
+        rk_state d1 = f_averaged(&c, hold_a, hold_b, lt, vmax, t_load, th, w, ia, ib);
+        rk_state d2 = f_averaged(&c, hold_a, hold_b, lt, vmax, t_load, th + h2 * d1.th, w + h2 * d1.w,
+                                 ia + h2 * d1.ia, ib + h2 * d1.ib);
+        rk_state d3 = f_averaged(&c, hold_a, hold_b, lt, vmax, t_load, th + h2 * d2.th, w + h2 * d2.w,
+                                 ia + h2 * d2.ia, ib + h2 * d2.ib);
+        rk_state d4 = f_averaged(&c, hold_a, hold_b, lt, vmax, t_load, th + h * d3.th, w + h * d3.w,
+                                 ia + h * d3.ia, ib + h * d3.ib);
+        th += h6 * (d1.th + 2.0 * (d2.th + d3.th) + d4.th);
+        w += h6 * (d1.w + 2.0 * (d2.w + d3.w) + d4.w);
+        ia += h6 * (d1.ia + 2.0 * (d2.ia + d3.ia) + d4.ia);
+        ib += h6 * (d1.ib + 2.0 * (d2.ib + d3.ib) + d4.ib);
+        if (energy) e_in += h6 * (d1.e + 2.0 * (d2.e + d3.e) + d4.e);
+        note_step(&s->stats, c.nr, th, cmd);
+    }
+    st->theta = th;
+    st->omega = w;
+    st->i_a = ia;
+    st->i_b = ib;
+    st->energy_in_j = e_in;
+    s->stats.steps += n;
+    s->substeps += n;
+}
+
+/* _hysteresis's f */
+static inline rk_state f_bridge(const rhs_constants *c, double t_load, double th, double w, double ia,
+                                double ib, double va, double vb) {
+    double x = c->nr * th;
+    double sn = sin(x);
+    double cs = cos(x);
+    double ea = -c->km * w * sn;
+    double eb = c->km * w * cs;
+    double te = c->km * (ib * cs - ia * sn) - c->td * 4.0 * sn * cs * (cs * cs - sn * sn);
+    double load = load_of(c, w);
+    double dw = (te - c->b * w - load - t_load) * c->inv_j;
+    return (rk_state){w, dw, (va - c->r * ia - ea) * c->inv_l, (vb - c->r * ib - eb) * c->inv_l,
+                      va * ia + vb * ib};
+}
+
+/* _hysteresis's rk4 */
+static rk_state rk4_bridge(const rhs_constants *c, double t_load, rk_state y, double h, double va, double vb) {
+    double h2 = 0.5 * h;
+    rk_state d1 = f_bridge(c, t_load, y.th, y.w, y.ia, y.ib, va, vb);
+    rk_state d2 = f_bridge(c, t_load, y.th + h2 * d1.th, y.w + h2 * d1.w, y.ia + h2 * d1.ia,
+                           y.ib + h2 * d1.ib, va, vb);
+    rk_state d3 = f_bridge(c, t_load, y.th + h2 * d2.th, y.w + h2 * d2.w, y.ia + h2 * d2.ia,
+                           y.ib + h2 * d2.ib, va, vb);
+    rk_state d4 = f_bridge(c, t_load, y.th + h * d3.th, y.w + h * d3.w, y.ia + h * d3.ia,
+                           y.ib + h * d3.ib, va, vb);
+    double h6 = h / 6.0;
+    return (rk_state){y.th + h6 * (d1.th + 2.0 * (d2.th + d3.th) + d4.th),
+                      y.w + h6 * (d1.w + 2.0 * (d2.w + d3.w) + d4.w),
+                      y.ia + h6 * (d1.ia + 2.0 * (d2.ia + d3.ia) + d4.ia),
+                      y.ib + h6 * (d1.ib + 2.0 * (d2.ib + d3.ib) + d4.ib),
+                      y.e + h6 * (d1.e + 2.0 * (d2.e + d3.e) + d4.e)};
+}
+
+/* _hysteresis's crossing: the fraction of the step at which a phase's
+   current left its band in the direction its bridge drives it; 0 if it did
+   not (*found says which). */
+static double crossing(double y0, double y1, int sw, double ref, double half, int *found) {
+    double edge = sw > 0 ? ref + half : ref - half;
+    double g0 = (y0 - edge) * (double)sw, g1 = (y1 - edge) * (double)sw;
+    if (g1 <= 0.0 || g0 >= 0.0) {
+        *found = 0;
+        return 0.0;
+    }
+    *found = 1;
+    return g0 / (g0 - g1);
+}
+
+/* StepperAxis._hysteresis: RK4 with the switching bridges, each switch on a step boundary. */
+static void hysteresis(pa_stepper *s, double t_end, double h_max) {
+    const pa_stepper_params *p = &s->p;
+    pa_stepper_state *st = &s->s;
+    rhs_constants c = constants(p);
+    int64_t k = index_of(s, st->n);
+    double ra = s->ref_a[k], rb = s->ref_b[k];
+    double half = 0.5 * p->band_a;
+    double vmax = p->supply_v;
+    double t_load = s->load_torque_n_m;
+    rk_state y = {st->theta, st->omega, st->i_a, st->i_b, st->energy_in_j};
+    double cmd = (double)st->n / (double)p->microstepping;
+    double t = st->t;
+    int64_t n_steps = 0;
+    while (t_end - t > 1e-15) {
+        double rem = t_end - t;
+        double h = rem < h_max ? rem : h_max;
+        if ((y.ia - ra - half * (double)st->sw_a) * (double)st->sw_a >= 0.0) st->sw_a = -st->sw_a;
+        if ((y.ib - rb - half * (double)st->sw_b) * (double)st->sw_b >= 0.0) st->sw_b = -st->sw_b;
+        int sa = st->sw_a, sb = st->sw_b;
+        rk_state y1 = rk4_bridge(&c, t_load, y, h, (double)sa * vmax, (double)sb * vmax);
+        int has_a, has_b;
+        double fa = crossing(y.ia, y1.ia, sa, ra, half, &has_a);
+        double fb = crossing(y.ib, y1.ib, sb, rb, half, &has_b);
+        if (has_a || has_b) {
+            double frac = has_a && has_b ? (fb < fa ? fb : fa) : has_a ? fa : fb;
+            h = h * frac;
+            y1 = rk4_bridge(&c, t_load, y, h, (double)sa * vmax, (double)sb * vmax);
+            if (has_a && fa <= frac * (1.0 + 1e-12)) st->sw_a = -sa;
+            if (has_b && fb <= frac * (1.0 + 1e-12)) st->sw_b = -sb;
+        }
+        y = y1;
+        t += h;
+        n_steps += 1;
+        note_step(&s->stats, c.nr, y.th, cmd);
+    }
+    st->theta = y.th;
+    st->omega = y.w;
+    st->i_a = y.ia;
+    st->i_b = y.ib;
+    st->energy_in_j = y.e;
+    s->stats.steps += n_steps;
+    s->substeps += n_steps;
+}
+
+/* StepperAxis._integrate_to */
+static void integrate_to(pa_stepper *s, double t_end) {
+    double span = t_end - s->s.t;
+    int64_t n = (int64_t)ceil(span / s->p.time_step_s - 1e-9);
+    if (n < 1) n = 1;
+    double h = span / (double)n;
+    if (s->p.chopper == PA_CHOPPER_AVERAGED) averaged(s, h, n);
+    else hysteresis(s, t_end, h);
+    s->s.t = t_end;
+}
+
+/* StepperAxis._recheck_bridges */
+static void recheck_bridges(pa_stepper *s) {
+    pa_stepper_state *st = &s->s;
+    double half = 0.5 * s->p.band_a;
+    int64_t k = index_of(s, st->n);
+    double ra = s->ref_a[k], rb = s->ref_b[k];
+    if (st->i_a < ra - half) st->sw_a = 1;
+    else if (st->i_a > ra + half) st->sw_a = -1;
+    if (st->i_b < rb - half) st->sw_b = 1;
+    else if (st->i_b > rb + half) st->sw_b = -1;
+}
+
+/* StepperAxis.advance */
+PA_API void pa_stepper_advance(pa_stepper *s, double t1, const pa_step_event *events, size_t n) {
+    for (size_t i = 0; i < n; i++) {
+        if (events[i].t > s->s.t) integrate_to(s, events[i].t);
+        s->s.n += events[i].step;
+        if (s->p.chopper == PA_CHOPPER_HYSTERESIS) recheck_bridges(s);
+    }
+    if (t1 > s->s.t) integrate_to(s, t1);
+}
