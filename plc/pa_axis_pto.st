@@ -5,6 +5,8 @@
    (the counting method of the paper's Table 7).  The next section is always
    queued in the pulse output, which switches to it at the very pulse that ends
    the current one: section changes are seamless however late the PLC is.
+   With an encoder the block supervises the following error, the pulses it
+   played against the encoder's position, in every state but ERROR.
    Interface and ErrorID codes: plc/README.md. *)
 
 (* Table index of the section played at position Pos (1 = first played). *)
@@ -99,6 +101,10 @@ VAR_INPUT
     ScanUs    : UDINT;          (* task interval, microseconds (PA_PARAMS.ScanUs), latched on Execute *)
     PtoStatus : PA_PTO_STATUS;  (* the pulse output's Count and Running, every scan *)
     Table     : PA_AXIS_TABLE;  (* latched on the Execute edge: it need only be given with that edge *)
+    Encoder       : DINT;       (* encoder counts since power-up (+ = +axis), every scan *)
+    PulsesPerRev  : UDINT;      (* pulses per motor revolution (PA_PARAMS.PulsesPerRev) *)
+    EncoderCounts : UDINT;      (* encoder counts per revolution, 0 = no encoder: not supervised *)
+    FollowWindow  : UDINT;      (* largest |following error| in pulses, 0 = not supervised *)
 END_VAR
 VAR_OUTPUT
     Done           : BOOL;
@@ -110,6 +116,7 @@ VAR_OUTPUT
     SectionNo      : INT;          (* play position of the section now playing, 0 when not Busy *)
     Pto            : PA_PTO_REGS;  (* the pulse output's registers for the next interval *)
     Played         : DINT;         (* signed pulses of this command so far (+ = +axis), an aborted one's too; kept until the next *)
+    FollowingError : DINT;         (* pulses played since power-up less the encoder's position in pulses, 0 when not supervised *)
 END_VAR
 VAR CONSTANT
     ERR_TABLE   : WORD := 16#0001;  (* Sections outside 1..255, or a section with pulses but no duration or frequency *)
@@ -117,6 +124,7 @@ VAR CONSTANT
     ERR_RUNNING : WORD := 16#0003;  (* the pulse output is still emitting at the start *)
     ERR_TIMEOUT : WORD := 16#0004;  (* a section ran past its supervision limit *)
     ERR_OVERRUN : WORD := 16#0005;  (* Count passed the stop point the registers allow *)
+    ERR_FOLLOWING : WORD := 16#0006;  (* |FollowingError| beyond FollowWindow: steps lost, or the drive does not follow *)
     LIMIT_BIG   : UDINT := 2000000000;  (* above this a duration's limit would overflow UDINT *)
     CATCH_UP    : REAL := 1.25;   (* a ramp may run this much above its faster end to regain its law *)
     CREEP       : REAL := 0.01;   (* ... and no slower than this share of it: never 0 Hz with pulses left *)
@@ -142,6 +150,7 @@ VAR
     SectionSigned : DINT;           (* signed pulses of the section now playing *)
     Phase         : REAL;           (* the pulse output's sub-pulse phase, 0..1, as the PLC models it *)
     LastCount     : UDINT;          (* Count in the scan before *)
+    FollowRef     : DINT;           (* pulses of the commands before this one, less the offset a Reset accepted *)
     ExecEdge      : R_TRIG;
     ResetEdge     : R_TRIG;
 END_VAR
@@ -162,6 +171,10 @@ VAR_TEMP
     TauNextUs      : REAL;   (* ... at the end of the coming interval, at most its duration *)
     MaxHz          : REAL;   (* CATCH_UP x the ramp's faster end *)
     SwitchS        : REAL;   (* seconds into the last interval at which the output switched *)
+    Supervised     : BOOL;   (* an encoder and a window: the following error is supervised *)
+    ActualPulses   : LINT;   (* the encoder's position in pulses *)
+    FollowErr      : LINT;   (* commanded less actual position, pulses *)
+    AbortedNow     : BOOL;   (* this scan aborted the command *)
 END_VAR
 
 ExecEdge(CLK := Execute);
@@ -174,11 +187,24 @@ IF NOT Execute THEN
     CommandAborted := FALSE;
 END_IF;
 
+(* The encoder's position in pulses, in LINT: counts x pulses per revolution
+   exceeds DINT within a few revolutions of a fine encoder.  The division
+   truncates towards zero, an error below one pulse. *)
+Supervised := EncoderCounts > 0 AND FollowWindow > 0 AND PulsesPerRev > 0;
+IF Supervised THEN
+    ActualPulses := DINT_TO_LINT(Encoder) * UDINT_TO_LINT(PulsesPerRev) / UDINT_TO_LINT(EncoderCounts);
+END_IF;
+
 (* A latched fault is cleared by a Reset edge; from then on an Execute edge
-   starts again, in this scan already. *)
+   starts again, in this scan already.  The Reset also accepts the encoder's
+   position as the axis's (PLCopen: after ErrorStop the commanded position is
+   the actual one): a following error starts again from 0. *)
 IF ResetEdge.Q AND State = AXIS_ERROR THEN
     State := AXIS_IDLE;
     ErrorID := 16#0000;
+    IF Supervised THEN
+        FollowRef := LINT_TO_DINT(ActualPulses) - Played;
+    END_IF;
 END_IF;
 
 (* What the pulse output did in the last interval, measured in every busy
@@ -220,13 +246,29 @@ IF State = AXIS_PLAYING OR State = AXIS_DWELLING THEN
     IF Abort THEN
         State := AXIS_IDLE;
         CommandAborted := TRUE;
+        AbortedNow := TRUE;
     END_IF;
+END_IF;
+
+(* The following error: every pulse this block played since power-up (the
+   commands before this one in FollowRef, this one in Played) against the
+   encoder, in every state but ERROR, so that steps lost at a stop show
+   before the next command.  The scan that aborts a command leaves it to the
+   next, so that a command ends either aborted or in error. *)
+IF Supervised THEN
+    FollowErr := DINT_TO_LINT(FollowRef) + DINT_TO_LINT(Played) - ActualPulses;
+    FollowingError := LINT_TO_DINT(FollowErr);
+    IF State <> AXIS_ERROR AND NOT AbortedNow AND ABS(FollowErr) > UDINT_TO_LINT(FollowWindow) THEN
+        NewFault := ERR_FOLLOWING;
+    END_IF;
+ELSE
+    FollowingError := 0;
 END_IF;
 
 CASE State OF
     AXIS_IDLE:
         (* Start on the rising edge: latch, validate, enter the first section. *)
-        IF ExecEdge.Q THEN
+        IF ExecEdge.Q AND NewFault = 16#0000 THEN
             Done := FALSE;
             CommandAborted := FALSE;
             IF Abort THEN
@@ -236,6 +278,7 @@ CASE State OF
                 Reversed := Reverse;
                 TickUs := ScanUs;
                 TickS := UDINT_TO_REAL(TickUs) * 0.000001;
+                FollowRef := FollowRef + Played;    (* the last command's pulses, before Played restarts *)
                 Played := 0;
                 PlayedBefore := 0;
                 SectionSigned := 0;

@@ -24,6 +24,12 @@ VAR_INPUT
     XPtoStatus : PA_PTO_STATUS;  (* the X pulse output's Count and Running, every scan *)
     YPtoStatus : PA_PTO_STATUS;
     Table      : PA_MOVE_TABLE;  (* latched on the Execute edge: it need only be given with that edge *)
+    XEncoder       : DINT;       (* the X encoder's counts since power-up, every scan *)
+    YEncoder       : DINT;
+    PulsesPerRev   : UDINT;      (* pulses per motor revolution *)
+    XEncoderCounts : UDINT;      (* X encoder counts per revolution, 0 = no encoder *)
+    YEncoderCounts : UDINT;
+    FollowWindow   : UDINT;      (* following-error window, pulses, 0 = not supervised *)
 END_VAR
 VAR_OUTPUT
     Done           : BOOL;
@@ -91,9 +97,11 @@ IF ExecEdge.Q AND NOT Busy AND NOT Error THEN
 END_IF;
 
 AxisX(Execute := Run, Reverse := Reversed, Abort := Abort OR Stopping, Reset := Reset,
-      ScanUs := ScanUs, PtoStatus := XPtoStatus);
+      ScanUs := ScanUs, PtoStatus := XPtoStatus, Encoder := XEncoder, PulsesPerRev := PulsesPerRev,
+      EncoderCounts := XEncoderCounts, FollowWindow := FollowWindow);
 AxisY(Execute := Run, Reverse := Reversed, Abort := Abort OR Stopping, Reset := Reset,
-      ScanUs := ScanUs, PtoStatus := YPtoStatus);
+      ScanUs := ScanUs, PtoStatus := YPtoStatus, Encoder := YEncoder, PulsesPerRev := PulsesPerRev,
+      EncoderCounts := YEncoderCounts, FollowWindow := FollowWindow);
 
 IF Busy THEN
     IF AxisX.Error THEN
@@ -113,6 +121,17 @@ IF Busy THEN
     ELSIF AxisX.Done AND AxisY.Done THEN
         Busy := FALSE;
         Done := TRUE;
+    END_IF;
+END_IF;
+(* An axis also faults between moves (its following error is supervised at
+   standstill too): the move reports it at once. *)
+IF NOT Busy AND NOT Error THEN
+    IF AxisX.Error THEN
+        Error := TRUE;
+        ErrorID := AxisX.ErrorID OR AXIS_X;
+    ELSIF AxisY.Error THEN
+        Error := TRUE;
+        ErrorID := AxisY.ErrorID OR AXIS_Y;
     END_IF;
 END_IF;
 IF Stopping AND NOT AxisX.Busy AND NOT AxisY.Busy THEN

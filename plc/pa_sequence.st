@@ -104,6 +104,8 @@ VAR_INPUT
     YPtoStatus    : PA_PTO_STATUS;
     RowsRequest   : INT;     (* rows to run, 1..Params.Rows; 0 = a full tray *)
     TrayTimeoutUs : UDINT := 5000000;  (* longest tray advance before a fault *)
+    XEncoder      : DINT;    (* encoder counts since power-up, for the axes' following error *)
+    YEncoder      : DINT;
     (* Kept between calls: give it once, before the first Execute edge (an
        FB's inputs hold their last value), not every scan. *)
     Tables        : PA_CYCLE_TABLES;
@@ -329,7 +331,10 @@ IF MotionExec AND NOT MotionExecWas THEN
 END_IF;
 Motion(Execute := MotionExec, Reverse := SelMove = MOVE_ARC1_BACK OR SelMove = MOVE_ARC2_BACK,
        Abort := Error OR NewFault <> 16#0000, Reset := Reset, ScanUs := Params.ScanUs,
-       XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus);
+       XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus,
+       XEncoder := XEncoder, YEncoder := YEncoder, PulsesPerRev := Params.PulsesPerRev,
+       XEncoderCounts := Params.XEncoderCounts, YEncoderCounts := Params.YEncoderCounts,
+       FollowWindow := Params.FollowWindow);
 MotionExecWas := MotionExec;
 (* the absolute position: every pulse played, also those of an aborted move *)
 XPos := XBase + Motion.XPlayed;

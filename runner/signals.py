@@ -45,10 +45,13 @@ PLANT_AUX_OUTPUTS = (Sig("Gripper", "BOOL"), Sig("TrayAdvance", "BOOL"))
 #: Every PLC output that drives the plant.
 PLANT_OUTPUTS = axis_registers("x") + axis_registers("y") + PLANT_AUX_OUTPUTS
 
-#: The PLC inputs the plant provides, in the order the plant returns them.
+#: The PLC inputs the plant provides, in the order the plant returns them:
+#: the safety chain, the tray, the pulse outputs' feedback and the encoders
+#: (counts since power-up, signed; 0 on an axis without one).
 PLANT_INPUTS = (Sig("EStopOk", "BOOL"), Sig("XLimitOk", "BOOL"), Sig("YLimitOk", "BOOL"),
                 Sig("TrayDone", "BOOL"), Sig("XRunning", "BOOL"), Sig("YRunning", "BOOL"),
-                Sig("XCount", "UDINT"), Sig("YCount", "UDINT"))
+                Sig("XCount", "UDINT"), Sig("YCount", "UDINT"),
+                Sig("XEncoder", "DINT"), Sig("YEncoder", "DINT"))
 
 #: The push buttons of the operator script, then the rows it requests.
 BUTTONS = (Sig("Start", "BOOL"), Sig("Stop", "BOOL"), Sig("Reset", "BOOL"))

@@ -19,6 +19,8 @@ VAR
     XCount      AT %ID1 : UDINT;    (* X pulses since XEnable rose *)
     YCount      AT %ID2 : UDINT;    (* Y pulses since YEnable rose *)
     RowsRequest AT %IW3 : INT;      (* rows to run; 0 = a full tray *)
+    XEncoder    AT %ID4 : DINT;     (* X encoder counts since power-up (0 without an encoder) *)
+    YEncoder    AT %ID5 : DINT;     (* Y encoder counts since power-up *)
 END_VAR
 VAR
     XEnable     AT %QX0.0 : BOOL;
@@ -75,7 +77,7 @@ YPtoStatus.Running := YRunning;
 Seq(Execute := Start, Stop := Stop, Reset := Reset,
     EStopOk := EStopOk, XLimitOk := XLimitOk, YLimitOk := YLimitOk, TrayDone := TrayDone,
     XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus,
-    RowsRequest := RowsRequest, Params := Params);
+    RowsRequest := RowsRequest, XEncoder := XEncoder, YEncoder := YEncoder, Params := Params);
 
 (* The located outputs are elementary: the registers' members one by one. *)
 XEnable := Seq.XPto.Enable;

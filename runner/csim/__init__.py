@@ -147,14 +147,16 @@ class CGantryParams(ctypes.Structure):
     """plant.h pa_gantry_params."""
     _fields_ = [("x_limits", ctypes.c_double * 2), ("y_limits", ctypes.c_double * 2),
                 ("tray_advance_time_s", ctypes.c_double), ("max_pulse_hz", ctypes.c_double),
-                ("home", ctypes.c_int64 * 2)]
+                ("home", ctypes.c_int64 * 2), ("pulses_per_rev", ctypes.c_int64),
+                ("encoder_counts", ctypes.c_int64 * 2)]
 
 
 class PlantInputs(ctypes.Structure):
     """plant.h pa_plant_inputs, in PLANT_INPUTS order."""
     _fields_ = [("estop_ok", ctypes.c_int), ("x_limit_ok", ctypes.c_int), ("y_limit_ok", ctypes.c_int),
                 ("tray_done", ctypes.c_int), ("x_running", ctypes.c_int), ("y_running", ctypes.c_int),
-                ("x_count", ctypes.c_int64), ("y_count", ctypes.c_int64)]
+                ("x_count", ctypes.c_int64), ("y_count", ctypes.c_int64),
+                ("x_encoder", ctypes.c_int64), ("y_encoder", ctypes.c_int64)]
 
 
 class CAxisState(ctypes.Structure):
@@ -537,6 +539,8 @@ class CGantry(Plant):
         c.tray_advance_time_s = params.tray_advance_time_s
         c.max_pulse_hz = float(params.max_pulse_hz)
         c.home[0], c.home[1] = params.home_steps()
+        c.pulses_per_rev = params.pulses_per_rev
+        c.encoder_counts[0], c.encoder_counts[1] = params.encoder_counts
         handle = lib.pa_gantry_new(ctypes.byref(c), array, len(pending))
         if not handle:
             raise MemoryError("pa_gantry_new refused the gantry")
@@ -568,7 +572,7 @@ class CGantry(Plant):
         i = self._in
         return dict(zip(_INPUT_NAMES, (bool(i.estop_ok), bool(i.x_limit_ok), bool(i.y_limit_ok),
                                        bool(i.tray_done), bool(i.x_running), bool(i.y_running),
-                                       i.x_count, i.y_count)))
+                                       i.x_count, i.y_count, i.x_encoder, i.y_encoder)))
 
     def initial_inputs(self) -> dict[str, Value]:
         self._lib.pa_gantry_inputs(self.handle, 0.0, ctypes.byref(self._in))

@@ -12,7 +12,7 @@ enum { R_ENABLE, R_FREQ, R_DIR, R_PRESET, R_NEXT_FREQ, R_NEXT_DIR, R_NEXT_COUNT,
 
 const char *const pa_loop_input_names[] = {
     "Start", "Stop", "Reset", "RowsRequest", "EStopOk", "XLimitOk", "YLimitOk", "TrayDone",
-    "XRunning", "YRunning", "XCount", "YCount", NULL};
+    "XRunning", "YRunning", "XCount", "YCount", "XEncoder", "YEncoder", NULL};
 const char *const pa_loop_output_names[] = {
     "XEnable", "XFreq", "XDir", "XPreset", "XNextFreq", "XNextDir", "XNextCount", "XNextValid",
     "YEnable", "YFreq", "YDir", "YPreset", "YNextFreq", "YNextDir", "YNextCount", "YNextValid",
@@ -61,6 +61,7 @@ static inline uint16_t out_word(const pa_loop *L, int i) { uint16_t v; memcpy(&v
 
 static inline void in_bool(pa_loop *L, int i, int v) { *in_at(L, i) = (unsigned char)(v != 0); }
 static inline void in_udint(pa_loop *L, int i, int64_t v) { uint32_t u = (uint32_t)v; memcpy(in_at(L, i), &u, sizeof u); }
+static inline void in_dint(pa_loop *L, int i, int64_t v) { int32_t d = (int32_t)(uint32_t)v; memcpy(in_at(L, i), &d, sizeof d); }
 static inline void in_int(pa_loop *L, int i, int v) { int16_t s = (int16_t)v; memcpy(in_at(L, i), &s, sizeof s); }
 
 static void read_registers(const pa_loop *L, int base, pa_registers *r) {
@@ -83,6 +84,8 @@ static void write_plant_inputs(pa_loop *L, const pa_plant_inputs *in) {
     in_bool(L, I_YRUNNING, in->y_running);
     in_udint(L, I_XCOUNT, in->x_count);
     in_udint(L, I_YCOUNT, in->y_count);
+    in_dint(L, I_XENCODER, in->x_encoder);
+    in_dint(L, I_YENCODER, in->y_encoder);
 }
 
 /* Recorder.record */

@@ -26,7 +26,7 @@
    pa_loop_new and of pa_loop_input_names / pa_loop_output_names
    (runner/signals.py LOOP_INPUTS and LOOP_OUTPUTS, with their IEC types). */
 enum { I_START, I_STOP, I_RESET, I_ROWS, I_ESTOP_OK, I_XLIMIT_OK, I_YLIMIT_OK, I_TRAY_DONE,
-       I_XRUNNING, I_YRUNNING, I_XCOUNT, I_YCOUNT, I_COUNT };
+       I_XRUNNING, I_YRUNNING, I_XCOUNT, I_YCOUNT, I_XENCODER, I_YENCODER, I_COUNT };
 /* the eight PTO registers per axis (pa_registers order), the plant's other
    outputs, then the recorder's keys the plant does not take */
 enum { O_X = 0, O_Y = 8, O_GRIPPER = 16, O_TRAY_ADVANCE, O_MOVE_ID, O_SECTION_NO, O_ROW_NO,

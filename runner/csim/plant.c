@@ -64,7 +64,8 @@ struct pa_gantry {
 const char *const pa_register_names[] = {"Enable", "Freq", "Dir", "Preset", "NextFreq", "NextDir",
                                          "NextCount", "NextValid", NULL};
 const char *const pa_plant_input_names[] = {"EStopOk", "XLimitOk", "YLimitOk", "TrayDone", "XRunning",
-                                            "YRunning", "XCount", "YCount", NULL};
+                                            "YRunning", "XCount", "YCount", "XEncoder", "YEncoder",
+                                            NULL};
 const char *const pa_fault_kind_names[] = {"estop", "drive_blocked", "lost_pulses", "limit", NULL};
 
 /* ---------------------------------------------------------------- growable logs */
@@ -380,6 +381,19 @@ static int limit_ok_at(pa_gantry *g, int axis, int64_t pos, double t) {
     return ok;
 }
 
+/* Python's // on int64: the floor, for either sign. */
+static int64_t floor_div(int64_t a, int64_t b) {
+    int64_t q = a / b;
+    return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
+}
+
+/* GantryParams.encoder_count: the ideal encoder after `pulses` steps from power-up. */
+static int64_t encoder_count(const pa_gantry_params *p, int axis, int64_t pulses) {
+    int64_t cpr = p->encoder_counts[axis];
+    if (!cpr) return 0;
+    return floor_div(2 * pulses * cpr + p->pulses_per_rev, 2 * p->pulses_per_rev);
+}
+
 /* Gantry _inputs: the plant's PLC inputs at t. */
 PA_API void pa_gantry_inputs(pa_gantry *g, double t, pa_plant_inputs *in) {
     double xp = (double)g->x.position, yp = (double)g->y.position;
@@ -397,6 +411,8 @@ PA_API void pa_gantry_inputs(pa_gantry *g, double t, pa_plant_inputs *in) {
     in->y_running = g->y.running;
     in->x_count = g->x.count;
     in->y_count = g->y.count;
+    in->x_encoder = encoder_count(&g->params, 0, g->x.position - g->params.home[0]);
+    in->y_encoder = encoder_count(&g->params, 1, g->y.position - g->params.home[1]);
 }
 
 /* Gantry.apply: the machine over [t_s, t_s + dt_s]; the inputs at its end. */

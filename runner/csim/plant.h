@@ -70,12 +70,15 @@ typedef struct {
     double tray_advance_time_s;
     double max_pulse_hz;
     int64_t home[2];
+    int64_t pulses_per_rev;            /* GantryParams.pulses_per_rev */
+    int64_t encoder_counts[2];         /* GantryParams.encoder_counts, 0 = no encoder */
 } pa_gantry_params;
 
 /* The PLC inputs the plant provides (runner/signals.py PLANT_INPUTS order). */
 typedef struct {
     int estop_ok, x_limit_ok, y_limit_ok, tray_done, x_running, y_running;
     int64_t x_count, y_count;
+    int64_t x_encoder, y_encoder;
 } pa_plant_inputs;
 
 /* One axis now: AxisState without its log, and the log's lengths. */

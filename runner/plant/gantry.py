@@ -66,6 +66,8 @@ class Gantry(Plant):
         self._x_limits, self._y_limits = params.limit_steps()
         self._limit_ok = {"x": True, "y": True}
         self._has_run = False
+        self._home = (hx, hy)
+        self._encoders = any(params.encoder_counts)
 
     # -- Plant ------------------------------------------------------------
     def initial_inputs(self) -> dict[str, Value]:
@@ -169,5 +171,11 @@ class Gantry(Plant):
             "YRunning": y.running,
             "XCount": x.count,
             "YCount": y.count,
+            "XEncoder": self._encoder(0, xp) if self._encoders else 0,
+            "YEncoder": self._encoder(1, yp) if self._encoders else 0,
         }
+
+    def _encoder(self, axis: int, position: int) -> int:
+        """The ideal encoder: counts from the carriage's steps since power-up."""
+        return self.params.encoder_count(axis, position - self._home[axis])
 

@@ -56,6 +56,8 @@ class GantryParams:
     x_travel_m: tuple[float, float]
     y_travel_m: tuple[float, float]
     tray_advance_time_s: float
+    pulses_per_rev: int = 200                   # steps per revolution x microstepping
+    encoder_counts: tuple[int, int] = (0, 0)    # per revolution, X and Y; 0 = no encoder
 
     @classmethod
     def from_config(cls, config) -> "GantryParams":
@@ -70,7 +72,20 @@ class GantryParams:
                    home_m=(0.0, float(g.tray_mouth_height_m)),
                    x_travel_m=(-LIMIT_MARGIN_M, x_hi + LIMIT_MARGIN_M),
                    y_travel_m=(-LIMIT_MARGIN_M, y_hi + LIMIT_MARGIN_M),
-                   tray_advance_time_s=float(config.simulation.tray_advance_time_s))
+                   tray_advance_time_s=float(config.simulation.tray_advance_time_s),
+                   pulses_per_rev=d.steps_per_rev * d.microstepping,
+                   encoder_counts=(config.load.x.encoder_counts_per_rev,
+                                   config.load.y.encoder_counts_per_rev))
+
+    def encoder_count(self, axis: int, pulses: int) -> int:
+        """The ideal encoder of ``axis`` (0 = X, 1 = Y) after ``pulses`` steps
+        from power-up: ``pulses x counts / pulses_per_rev`` rounded half up (the
+        power-up position sits mid-count, so the count changes half a count
+        either side of it), in integers; 0 without an encoder."""
+        cpr = self.encoder_counts[axis]
+        if not cpr:
+            return 0
+        return (2 * pulses * cpr + self.pulses_per_rev) // (2 * self.pulses_per_rev)
 
     def home_steps(self) -> tuple[int, int]:
         return (round(self.home_m[0] * self.steps_per_m), round(self.home_m[1] * self.steps_per_m))

@@ -223,6 +223,16 @@ def _recovered_home(outputs: list[Outputs]) -> None:
     assert {o["RowNo"] for o in outputs[first:] if o["MoveId"]} == {1}
 
 
+def _following_error(code: int):
+    """The encoder's following-error supervision latched ``code``, the Reset
+    cleared it and Start recovered home and went on."""
+    def check(outputs: list[Outputs]) -> None:
+        codes = {o["ErrorID"] for o in outputs if o["Fault"]}
+        assert codes == {code}, f"expected only 16#{code:04X}, got {sorted(codes)}"
+        _recovered_home(outputs)
+    return check
+
+
 def _faulted(outputs: list[Outputs]) -> None:
     assert any(o["Fault"] for o in outputs), "the scenario never raised a fault"
 
@@ -245,7 +255,7 @@ def _done_clean_ramped(outputs: list[Outputs]) -> None:
 
 
 def scenarios() -> list[Scenario]:
-    from runner.plant.faults import DriveBlocked, EStop, LimitTrip  # noqa: PLC0415 (import late: skip cleanly)
+    from runner.plant.faults import DriveBlocked, EStop, LimitTrip, LostPulses  # noqa: PLC0415 (import late: skip cleanly)
     start = {2: {"Start": True}, 4: {"Start": False}}
 
     def restart(at: int) -> dict[int, Inputs]:
@@ -266,6 +276,12 @@ def scenarios() -> list[Scenario]:
                  faults=(DriveBlocked("x", 2.5),), max_scans=4000, expect=_faulted),
         Scenario("Stop during arc1", 2, {**start, 2500: {"Stop": True}, 2502: {"Stop": False}},
                  max_scans=4000, expect=_stopped),
+        Scenario("X loses pulses in arc1: following error, Reset, Start recovers home", 1,
+                 {**start, **restart(3200)}, faults=(LostPulses("x", 7, 2.5),), max_scans=9500,
+                 expect=_following_error(0x0106)),
+        Scenario("Y loses pulses in the descent: following error, Reset, Start recovers home", 1,
+                 {**start, **restart(2400)}, faults=(LostPulses("y", 5, 1.0),), max_scans=9000,
+                 expect=_following_error(0x0206)),
     ]
 
 
@@ -281,8 +297,10 @@ def programs(tmp_path_factory):
     from codegen.st.format import TABLES_FILE  # noqa: PLC0415
     from runner.backends.base import program_sources  # noqa: PLC0415
     built = {}
-    for shape in ("constant", "ramp"):
-        config = config_with(load_config(None), shape=shape)
+    encoders = {"load.x.encoder_counts_per_rev": 4000, "load.y.encoder_counts_per_rev": 1000}
+    for shape in ("constant", "ramp", "encoder"):
+        config = (config_with(load_config(None), encoders) if shape == "encoder"
+                  else config_with(load_config(None), shape=shape))
         generated = tmp_path_factory.mktemp(f"generated-{shape}")
         (generated / TABLES_FILE).write_text(tables_for(config), encoding="utf-8")
         built[shape] = (config, program_sources(REPO / "plc", generated))
@@ -317,9 +335,11 @@ def record(plc: MatiecBackend, config, scenario: Scenario) -> tuple[list[Inputs]
 
 
 @pytest.mark.parametrize("index, shape", [(0, "constant"), (1, "ramp"), (2, "constant"), (3, "ramp"),
-                                          (4, "constant"), (5, "ramp"), (6, "constant")],
+                                          (4, "constant"), (5, "ramp"), (6, "constant"), (0, "encoder"),
+                                          (7, "encoder"), (8, "encoder")],
                          ids=["fault-free", "fault-free-ramp", "estop-reset", "estop-mid-arc-recover-ramp",
-                              "limit-reset", "drive-blocked-ramp", "stop"])
+                              "limit-reset", "drive-blocked-ramp", "stop", "fault-free-encoders",
+                              "lost-pulses-x-following", "lost-pulses-y-following"])
 def test_real_program_identical(matiec, engine_class, cache, programs, index, shape):
     config, sources = programs[shape]
     scenario = scenarios()[index]
@@ -342,14 +362,18 @@ def test_real_program_identical(matiec, engine_class, cache, programs, index, sh
 # ---------------------------------------------------------------------------
 # The real program under random inputs: paths no plant would take
 
-def fuzz_inputs(seed: int, scans: int) -> list[Inputs]:
+def fuzz_inputs(seed: int, scans: int, encoders: bool = False) -> list[Inputs]:
     """Seeded, physically implausible inputs: buttons and feedback toggling at
     random, safety inputs dropping, counters jumping (0, 2**32 - 1, anywhere)
-    or creeping, odd RowsRequest values.  They drive the fault and edge paths."""
+    or creeping, odd RowsRequest values.  They drive the fault and edge paths.
+    With ``encoders`` the encoder counts drift, jump and reach DINT's ends,
+    where the following error's LINT arithmetic must hold on both backends."""
     rng = random.Random(seed)
     state: Inputs = {"Start": False, "Stop": False, "Reset": False, "EStopOk": True, "XLimitOk": True,
                      "YLimitOk": True, "TrayDone": False, "XRunning": False, "YRunning": False,
                      "XCount": 0, "YCount": 0, "RowsRequest": 1}
+    if encoders:
+        state.update(XEncoder=0, YEncoder=0)
     sequence = []
     for _ in range(scans):
         for name in ("Start", "Stop", "Reset", "TrayDone", "XRunning", "YRunning"):
@@ -366,14 +390,20 @@ def fuzz_inputs(seed: int, scans: int) -> list[Inputs]:
                 state[name] = (state[name] + rng.randint(0, 40)) % 2**32
         if rng.random() < 0.01:
             state["RowsRequest"] = rng.randint(-5, 20)
+        for name in ("XEncoder", "YEncoder") if encoders else ():
+            draw = rng.random()
+            if draw < 0.01:
+                state[name] = rng.choice([0, -2**31, 2**31 - 1, rng.randrange(-2**31, 2**31)])
+            elif draw < 0.6:
+                state[name] = max(-2**31, min(2**31 - 1, state[name] + rng.randint(-30, 30)))
         sequence.append(dict(state))
     return sequence
 
 
-@pytest.mark.parametrize("shape, seed", [("constant", 1), ("ramp", 3)])
+@pytest.mark.parametrize("shape, seed", [("constant", 1), ("ramp", 3), ("encoder", 5)])
 def test_real_program_identical_under_random_inputs(matiec, engine_class, cache, programs, shape, seed):
     config, sources = programs[shape]
-    inputs = fuzz_inputs(seed, 3000)
+    inputs = fuzz_inputs(seed, 3000, encoders=shape == "encoder")
     compiled = MatiecBackend(matiec, cache=cache)
     compiled.load(sources, config.plc.scan_time_s)
     engine = engine_class()
