@@ -32,6 +32,11 @@ METHODS = ("exact", "paper", "blended")
 #: bridge, or the switching hysteresis bridge (runner.plant.stepper).
 CHOPPERS = ("averaged", "hysteresis")
 
+#: The simulated plants (``simulation.plant``, ``pickarm simulate --plant``):
+#: the kinematic gantry (a step per pulse) or the dynamic one (a stepper-motor
+#: model per axis).  runner.plant.plants.PLANTS maps each to its class.
+PLANTS = ("kinematic", "dynamic")
+
 #: The axes that have a ``[load.<axis>]`` section.
 LOAD_AXES = ("x", "y")
 
@@ -187,6 +192,7 @@ class Simulation:
     seed: int = _key(0, 2**63 - 1)
     tray_advance_time_s: float = _key(0.0, 60.0, "s")
     motor_time_step_s: float = _key(1e-7, 1e-4, "s")
+    plant: str = _choice(PLANTS)
 
 
 @dataclass(frozen=True)

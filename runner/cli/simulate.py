@@ -1,10 +1,15 @@
 """``pickarm simulate`` and ``pickarm run``.
 
 ``simulate`` builds what it needs (plan, generated ST, the program on the chosen
-backend), runs the pick-and-drop sequence against the gantry and prints, per
-move and in total, how the run compares with the plan; ``--json`` prints the
-same as one object.  Exit status 0 for a clean run, 1 when a fault occurred
-(injected, latched by the PLC, or the run not finishing), 2 on bad input.
+backend), runs the pick-and-drop sequence against the gantry (``--plant``:
+the kinematic one, or the dynamic one with a stepper model per axis) and
+prints, per move and in total, how the run compares with the plan; on the
+dynamic plant also what the motors did (:mod:`runner.sim.motor_run`).
+``--json`` prints the same as one object; the dynamic plant adds its keys
+(``plant``, the motors' per axis of each move and in ``totals``, the rotors'
+Table 8 deviations), the kinematic plant's output is unchanged.  Exit status
+0 for a clean run, 1 when a fault occurred (injected, latched by the PLC, or
+the run not finishing) or a move lost steps, 2 on bad input.
 
 ``run`` is what ``make run`` calls: plan, ST into ``plc/generated/``, the
 default simulation with a trace, and the figures (Figures 5-13 and the planned
@@ -53,9 +58,13 @@ def _backend_option(sub: argparse.ArgumentParser) -> None:
 
 
 def _simulate_arguments(sub: argparse.ArgumentParser) -> None:
+    from codegen.config import PLANTS
     from runner.plant.faults import FAULT_SYNTAX
     add_config_options(sub)
     _backend_option(sub)
+    sub.add_argument("--plant", choices=PLANTS,
+                     help="the simulated plant: kinematic (a step per pulse) or dynamic (a stepper "
+                          "model per axis) (default: simulation.plant)")
     sub.add_argument("--rows", type=whole_number, metavar="N",
                      help="rows to run (default: 2, one to each drop position)")
     sub.add_argument("--trace", metavar="FILE", help="write every scan as CSV to FILE")
@@ -116,6 +125,9 @@ def _run_simulate(args: argparse.Namespace) -> int:
     from runner.sim.run import simulate
     from runner.sim.sim_plan import sim_plan_for
     config = config_from_args(args)
+    if args.plant is not None and args.plant != config.simulation.plant:
+        from codegen.config import config_with
+        config = config_with(config, {"simulation.plant": args.plant})
     if args.rows is not None and not 1 <= args.rows <= config.geometry.rows_per_tray:
         raise PickarmError(f"--rows must be 1..{config.geometry.rows_per_tray} "
                            f"(geometry.rows_per_tray), got {args.rows}")
@@ -147,6 +159,10 @@ def fault_names(result) -> list[str]:
     names = error_names()
     out = [f"injected {name} at {t:.3f} s" for name, t in sorted(result.injected.items(), key=lambda i: i[1])]
     out += [f"PLC fault {fault_label(code, names)} at {t:.3f} s" for t, code in result.plc_faults]
+    if result.motor is not None:
+        out += [f"move {m.index + 1} ({m.name}, row {m.row}) lost {abs(a.steps_lost)} full steps on "
+                f"{axis.upper()}" for m, mv in zip(result.moves, result.motor.moves)
+                for axis, a in (("x", mv.x), ("y", mv.y)) if a is not None and a.lost]
     if result.record.stop_reason == "time cap":
         out.append(f"run did not finish within {result.record.sim_time_s:.3f} s simulated")
     return out
@@ -160,7 +176,7 @@ def result_json(result) -> dict:
         d = to_jsonable(m)
         d["duration_error_s"] = m.duration_error_s
         moves.append(d)
-    return {
+    out = {
         "backend": result.backend,
         "rows": result.rows,
         "scan_time_s": result.scan_time_s,
@@ -179,6 +195,31 @@ def result_json(result) -> dict:
         "unfired_faults": unfired(result),
         "trace": str(result.trace) if result.trace else None,
     }
+    if result.motor is not None:
+        _motor_json(out, result)
+    return out
+
+
+def _motor_json(out: dict, result) -> None:
+    """The dynamic plant's keys, added to the kinematic ones (which keep
+    their place and meaning): ``plant``, every move's motors per axis (null
+    for an axis without pulses), the totals per axis, and the rotors' Table 8
+    deviations."""
+    from runner.sim.metrics import to_jsonable
+    motor = result.motor
+    out["plant"] = "dynamic"
+    for d, mv in zip(out["moves"], motor.moves):
+        for axis in ("x", "y"):
+            got = getattr(mv, axis)
+            d[axis].update(to_jsonable(got) if got is not None else
+                           dict.fromkeys(_MOTOR_KEYS))
+    out["totals"].update(to_jsonable(motor.totals))
+    out["totals"]["table8_rotor"] = to_jsonable(motor.table8)
+
+
+#: The per-axis keys the dynamic plant adds to a move (runner.plant.motor_metrics.SampledMove).
+_MOTOR_KEYS = ("peak_lag_full_steps", "steps_lost", "settled_error_full_steps", "overshoot_full_steps",
+               "start_settle_s", "min_torque_margin_n_m")
 
 
 def _process_rtf(sim_time_s: float) -> str:
@@ -202,7 +243,8 @@ def format_result(result) -> str:
         f"backend {result.backend}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
         f"{result.scan_time_s * 1e3:g} ms; {r.loop} scan loop {r.wall_s:.3f} s wall, "
         f"{rtf:.1f}x real time; whole process so far {_process_rtf(r.sim_time_s)}",
-        f"rows {result.rows}, ended: {r.stop_reason}",
+        f"rows {result.rows}, ended: {r.stop_reason}"
+        + ("; plant dynamic (a stepper model per axis)" if result.motor is not None else ""),
         "",
         "  #  move          row  duration  planned   diff ms  drift ms  gap/T  starts X/Y"
         "  plan X/Y  endpoint X/Y  path max mm  rms mm",
@@ -233,12 +275,50 @@ def format_result(result) -> str:
     if t.table8:
         points = ", ".join(f"X {x:.4f}: {dev * MM:+.3f}" for x, dev in t.table8)
         lines.append(f"Table 8 check points, Y deviation in mm along trajectory 1: {points}")
+    if result.motor is not None:
+        lines += _motor_lines(result)
     faults = fault_names(result)
     lines.append("faults: " + ("; ".join(faults) if faults else "none"))
     lines += [f"note: {text}" for text in unfired(result)]
     if result.trace:
         lines.append(f"trace: {result.trace}")
     return "\n".join(lines) + "\n"
+
+
+def _opt(v: float | None, spec: str, width: int = 0) -> str:
+    """``v`` formatted with ``spec``, or ``-``, right-aligned in ``width``."""
+    return f"{v:{spec}}".rjust(width) if v is not None else "-".rjust(width)
+
+
+def _motor_lines(result) -> list[str]:
+    """The dynamic plant's motors: per move and axis, and in total."""
+    motor, t = result.motor, result.motor.totals
+    lines = [
+        "",
+        "motors (dynamic plant), full steps: peak lag, steps lost in the move (whole cycles), "
+        "settled error after it, overshoot; start settle s; smallest torque margin N m",
+        "  #  move          row  axis  peak lag   lost  settled  overshoot  settle s  margin N m",
+    ]
+    for m, mv in zip(result.moves, motor.moves):
+        for axis in ("x", "y"):
+            a = getattr(mv, axis)
+            if a is None:
+                continue
+            lines.append(f"{m.index + 1:3d}  {m.name:<12s} {m.row:3d}  {axis.upper():>4s}  "
+                         f"{a.peak_lag_full_steps:8.2f}  {a.steps_lost:+5d}  {a.settled_error_full_steps:+7.2f}"
+                         f"  {a.overshoot_full_steps:9.2f}  {_opt(a.start_settle_s, '.3f', 8)}"
+                         f"  {_opt(a.min_torque_margin_n_m, '.3f', 10)}")
+    for axis in ("x", "y"):
+        lines.append(
+            f"motor {axis.upper()}: largest peak lag {t.peak_lag_full_steps[axis]:.2f}, steps lost "
+            f"{t.steps_lost[axis]:+d}, settled error at the end {_opt(t.settled_error_full_steps[axis], '+.2f')}, "
+            f"largest overshoot {t.overshoot_full_steps[axis]:.2f} full steps; slowest start settle "
+            f"{_opt(t.start_settle_s[axis], '.3f')} s (the paper: 0.02 s); smallest torque margin "
+            f"{_opt(t.min_torque_margin_n_m[axis], '.3f')} N m")
+    if motor.table8:
+        points = ", ".join(f"X {x:.4f}: {dev * MM:+.3f}" for x, dev in motor.table8)
+        lines.append(f"Table 8 check points, the rotors' Y deviation in mm along trajectory 1: {points}")
+    return lines
 
 
 # ---------------------------------------------------------------- run
@@ -285,8 +365,9 @@ def _figures(planned, trace: Path, out_dir: Path) -> list[Path]:
 
 SIMULATE = Command("simulate", "run the PLC program against the simulated gantry and measure it",
                    "Plan, generate the ST tables, load the soft-PLC program and run the "
-                   "pick-and-drop sequence against the kinematic gantry; print per move and in "
-                   "total how the run compares with the plan.",
+                   "pick-and-drop sequence against the simulated gantry (kinematic, or dynamic: "
+                   "a stepper model per axis); print per move and in total how the run compares "
+                   "with the plan, and on the dynamic plant what the motors did.",
                    _simulate_arguments, _run_simulate)
 
 RUN = Command("run", "plan, generate ST, simulate and draw the figures (make run)",

@@ -49,7 +49,16 @@ from runner import cache as caches
 from runner.cc import ToolMemo, cc_identity, file_digest, find_cc
 from runner.plant.base import Plant, Value
 from runner.plant.faults import FAULT_KINDS, Fault, fault_label
-from runner.plant.records import AxisState, GantryLog, GantryParams, GantryState, PulseTrainLog
+from runner.plant.records import (
+    ROTOR_COLUMNS,
+    AxisState,
+    GantryLog,
+    GantryParams,
+    GantryState,
+    MotorRecord,
+    PulseTrainLog,
+    RotorTrace,
+)
 from runner.signals import (
     AXES,
     LOOP_INPUTS,
@@ -148,7 +157,13 @@ class CGantryParams(ctypes.Structure):
     _fields_ = [("x_limits", ctypes.c_double * 2), ("y_limits", ctypes.c_double * 2),
                 ("tray_advance_time_s", ctypes.c_double), ("max_pulse_hz", ctypes.c_double),
                 ("home", ctypes.c_int64 * 2), ("pulses_per_rev", ctypes.c_int64),
-                ("encoder_counts", ctypes.c_int64 * 2)]
+                ("encoder_counts", ctypes.c_int64 * 2), ("dynamic", ctypes.c_int32),
+                ("reserved", ctypes.c_int32), ("motor", StepperParams * 2)]
+
+
+class MotorSample(ctypes.Structure):
+    """plant.h pa_motor_sample: one interval of records.MotorRecord."""
+    _fields_ = [("t", ctypes.c_double), ("axis", (ctypes.c_double * len(ROTOR_COLUMNS)) * 2)]
 
 
 class PlantInputs(ctypes.Structure):
@@ -204,7 +219,8 @@ MIRRORS = {"pa_stepper_params": StepperParams, "pa_stepper_state": StepperState,
            "pa_burst": Burst, "pa_event": Event, "pa_registers": Registers, "pa_fault": CFault,
            "pa_gantry_params": CGantryParams, "pa_plant_inputs": PlantInputs,
            "pa_axis_state": CAxisState, "pa_gantry_state": CGantryState,
-           "pa_loop_params": LoopParams, "pa_change": Change, "pa_span": Span}
+           "pa_loop_params": LoopParams, "pa_change": Change, "pa_span": Span,
+           "pa_motor_sample": MotorSample}
 
 #: The C enumerations' names (NULL-terminated string arrays in the library)
 #: and the Python definitions they must equal.
@@ -222,7 +238,7 @@ _DECLARATIONS = {
     # stepper.h
     "pa_stepper_new": (_P, [ctypes.POINTER(StepperParams), ctypes.c_int64]),
     "pa_stepper_delete": (None, [_P]),
-    "pa_stepper_advance": (None, [_P, ctypes.c_double, _P, ctypes.c_size_t]),
+    "pa_stepper_advance": (None, [_P, ctypes.c_double, _P, ctypes.c_size_t, _P]),
     "pa_stepper_set_load": (None, [_P, ctypes.c_double]),
     "pa_stepper_state_of": (None, [_P, ctypes.POINTER(StepperState)]),
     "pa_stepper_take_stats": (None, [_P, ctypes.POINTER(StepperStats)]),
@@ -245,6 +261,9 @@ _DECLARATIONS = {
     "pa_gantry_tray_advances": (_P, [_P]),
     "pa_gantry_limit_open": (_P, [_P]),
     "pa_gantry_fault_time": (ctypes.c_int, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_double)]),
+    "pa_gantry_motor_samples": (_P, [_P, ctypes.POINTER(ctypes.c_size_t)]),
+    "pa_gantry_rotor_pulses": (ctypes.c_double, [_P, ctypes.c_int]),
+    "pa_gantry_at_steps": (_P, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_size_t)]),
     # loop.h
     "pa_loop_new": (_P, [ctypes.POINTER(LoopParams), _P, _P, _P, _P, ctypes.POINTER(ctypes.c_long),
                          ctypes.POINTER(ctypes.c_long)]),
@@ -447,7 +466,7 @@ class CStepper:
         """Integrate to ``t1`` applying ``events``, ``(time, +1 | -1)`` in time order."""
         n = len(events)
         array = (StepEvent * max(1, n))(*events) if n else None
-        self._lib.pa_stepper_advance(self._handle, t1, array, n)
+        self._lib.pa_stepper_advance(self._handle, t1, array, n, None)
 
     @property
     def load_torque_n_m(self) -> float:
@@ -502,7 +521,9 @@ def _set_registers(r: Registers, values: tuple) -> None:
 
 
 class CGantry(Plant):
-    """The C twin of :class:`runner.plant.gantry.Gantry` (``plant.c``).
+    """The C twin of :class:`runner.plant.gantry.Gantry` (``plant.c``), and
+    with ``motors`` (X's and Y's :class:`runner.plant.stepper.AxisParams`) of
+    :class:`runner.plant.dynamic.DynamicGantry` (plant.c's dynamic mode).
 
     Holds an opaque ``pa_gantry *`` (:attr:`handle`), created here and freed
     by :meth:`close` or when the object goes; every state it reports is asked
@@ -513,9 +534,10 @@ class CGantry(Plant):
     loaded library (:func:`load_library`), :func:`get_lib` by default."""
 
     def __init__(self, params: GantryParams, faults: tuple[Fault, ...] = (),
-                 lib: ctypes.CDLL | None = None) -> None:
+                 lib: ctypes.CDLL | None = None, motors: tuple | None = None) -> None:
         self.params = params
         self.faults = tuple(faults)
+        self.motor_params = tuple(motors) if motors is not None else None
         if len(self.faults) > MAX_FAULTS:
             raise ValueError(f"the C gantry takes at most {MAX_FAULTS} faults")
         lib = lib if lib is not None else get_lib()
@@ -541,9 +563,12 @@ class CGantry(Plant):
         c.home[0], c.home[1] = params.home_steps()
         c.pulses_per_rev = params.pulses_per_rev
         c.encoder_counts[0], c.encoder_counts[1] = params.encoder_counts
+        if motors is not None:
+            c.dynamic = True
+            c.motor[0], c.motor[1] = (stepper_params(p) for p in motors)
         handle = lib.pa_gantry_new(ctypes.byref(c), array, len(pending))
         if not handle:
-            raise MemoryError("pa_gantry_new refused the gantry")
+            raise MemoryError("pa_gantry_new refused the gantry (or its motors)")
         self._lib = lib
         self._handle: int | None = handle
         self._close = weakref.finalize(self, lib.pa_gantry_delete, handle)
@@ -588,8 +613,31 @@ class CGantry(Plant):
 
     def position_m(self) -> tuple[float, float]:
         s = self.params.steps_per_m
+        if self.motor_params is not None:
+            return tuple(self._lib.pa_gantry_rotor_pulses(self.handle, i) / s for i in range(len(AXES)))
         x, y = (self._axis_record(i) for i in range(len(AXES)))
         return x.position / s, y.position / s
+
+    def _motor_record(self) -> MotorRecord | None:
+        """The dynamic plant's samples, asked of C in one block."""
+        if self.motor_params is None:
+            return None
+        from array import array
+        n = ctypes.c_size_t()
+        address = self._lib.pa_gantry_motor_samples(self.handle, ctypes.byref(n))
+        flat = array("d")
+        if n.value:
+            flat.frombytes(ctypes.string_at(address, n.value * ctypes.sizeof(MotorSample)))
+        width = 1 + 2 * len(ROTOR_COLUMNS)
+        traces = []
+        for a in range(2):
+            at = array("d")
+            address = self._lib.pa_gantry_at_steps(self.handle, a, ctypes.byref(n))
+            if n.value:
+                at.frombytes(ctypes.string_at(address, n.value * at.itemsize))
+            traces.append(RotorTrace(*(flat[1 + a * len(ROTOR_COLUMNS) + k::width]
+                                       for k in range(len(ROTOR_COLUMNS))), at))
+        return MotorRecord(self.motor_params[0].microstepping, flat[0::width], *traces)
 
     # -- the state --------------------------------------------------------
     def _axis_record(self, axis: int) -> CAxisState:
@@ -624,7 +672,7 @@ class CGantry(Plant):
                         [t for (t,) in _array(lib.pa_gantry_tray_advances(h), g.n_tray_advances, TIME)],
                         [(t, AXES[v]) for t, v in _array(lib.pa_gantry_limit_open(h), g.n_limit_open, EVENT)])
         return GantryState(self.params, self.faults, self._axis_state(0), self._axis_state(1), log,
-                           bool(g.gripper_closed), g.rows_advanced)
+                           bool(g.gripper_closed), g.rows_advanced, self._motor_record())
 
 
 # ---------------------------------------------------------------- the C scan loop

@@ -37,7 +37,9 @@ typedef struct {
     int oom;                   /* an allocation failed: the log is incomplete */
 } pa_pto;
 
-/* Gantry */
+typedef struct { pa_motor_sample *v; size_t len, cap; } pa_samples;
+
+/* Gantry (and DynamicGantry's motors) */
 struct pa_gantry {
     pa_gantry_params params;
     pa_pto x, y;
@@ -59,6 +61,16 @@ struct pa_gantry {
     pa_times tray_advances;
     pa_events limit_open;                  /* (t, axis) */
     int oom;
+    /* DynamicGantry */
+    pa_stepper *motor[2];
+    size_t cursor_burst[2];                /* BurstEvents._i */
+    int64_t cursor_pulse[2];               /* BurstEvents._k */
+    pa_step_event *events;                 /* one interval's step events */
+    size_t events_cap;
+    double theta0[2];
+    double counts_per_rad[2];
+    pa_samples samples;
+    pa_times at_steps[2];                  /* RotorTrace.at_steps */
 };
 
 const char *const pa_register_names[] = {"Enable", "Freq", "Dir", "Preset", "NextFreq", "NextDir",
@@ -304,11 +316,31 @@ PA_API pa_gantry *pa_gantry_new(const pa_gantry_params *params, const pa_fault *
         }
     }
     g->limit_ok[0] = g->limit_ok[1] = 1;
+    if (params->dynamic) {                 /* DynamicGantry.__init__ */
+        for (int a = 0; a < 2; a++) {
+            const pa_stepper_params *m = &params->motor[a];
+            if (4 * (int64_t)m->rotor_teeth * m->microstepping != params->pulses_per_rev
+                    || !(g->motor[a] = pa_stepper_new(m, params->home[a]))) {
+                pa_gantry_delete(g);
+                return NULL;
+            }
+            pa_stepper_state s;
+            pa_stepper_state_of(g->motor[a], &s);
+            g->theta0[a] = s.theta;
+            g->counts_per_rad[a] = (double)params->encoder_counts[a] / (2.0 * 3.141592653589793);
+        }
+    }
     return g;
 }
 
 PA_API void pa_gantry_delete(pa_gantry *g) {
     if (!g) return;
+    pa_stepper_delete(g->motor[0]);
+    pa_stepper_delete(g->motor[1]);
+    free(g->events);
+    free(g->samples.v);
+    free(g->at_steps[0].v);
+    free(g->at_steps[1].v);
     pto_free(&g->x);
     pto_free(&g->y);
     free(g->gripper.v);
@@ -365,10 +397,10 @@ static int estop_ok(pa_gantry *g, double t) {
     return 1;
 }
 
-/* Gantry _limit_ok_at */
-static int limit_ok_at(pa_gantry *g, int axis, int64_t pos, double t) {
+/* Gantry _limit_ok_at (pos: the kinematic step count, exact as a double
+   below 2**53, or the dynamic rotor's position in pulses) */
+static int limit_ok_at(pa_gantry *g, int axis, double p, double t) {
     const double *lim = axis == 0 ? g->params.x_limits : g->params.y_limits;
-    double p = (double)pos;                        /* exact: |pos| < 2**53 */
     int ok = lim[0] <= p && p <= lim[1];
     for (int i = 0; i < g->n_faults; i++) {
         const pa_fault *f = &g->faults[i];
@@ -394,14 +426,30 @@ static int64_t encoder_count(const pa_gantry_params *p, int axis, int64_t pulses
     return floor_div(2 * pulses * cpr + p->pulses_per_rev, 2 * p->pulses_per_rev);
 }
 
-/* Gantry _inputs: the plant's PLC inputs at t. */
+/* DynamicGantry.rotor_pulses */
+static double rotor_pulses(const pa_gantry *g, int axis) {
+    return pa_stepper_position(g->motor[axis]) * (double)g->params.motor[axis].microstepping;
+}
+
+/* DynamicGantry._encoder_count */
+static int64_t rotor_count(const pa_gantry *g, int axis) {
+    double k = g->counts_per_rad[axis];
+    if (k == 0.0) return 0;
+    pa_stepper_state s;
+    pa_stepper_state_of(g->motor[axis], &s);
+    return (int64_t)floor((s.theta - g->theta0[axis]) * k + 0.5);
+}
+
+/* Gantry _inputs (DynamicGantry _inputs in dynamic mode): the plant's PLC inputs at t. */
 PA_API void pa_gantry_inputs(pa_gantry *g, double t, pa_plant_inputs *in) {
-    double xp = (double)g->x.position, yp = (double)g->y.position;
+    int dynamic = g->params.dynamic;
+    double xp = dynamic ? rotor_pulses(g, 0) : (double)g->x.position;
+    double yp = dynamic ? rotor_pulses(g, 1) : (double)g->y.position;
     const double *xl = g->params.x_limits, *yl = g->params.y_limits;
     if (g->has_trips || !(xl[0] <= xp && xp <= xl[1] && yl[0] <= yp && yp <= yl[1])
             || !(g->limit_ok[0] && g->limit_ok[1])) {
-        in->x_limit_ok = limit_ok_at(g, 0, g->x.position, t);
-        in->y_limit_ok = limit_ok_at(g, 1, g->y.position, t);
+        in->x_limit_ok = limit_ok_at(g, 0, xp, t);
+        in->y_limit_ok = limit_ok_at(g, 1, yp, t);
     } else {
         in->x_limit_ok = in->y_limit_ok = 1;       /* the common case: inside the travel, no trips */
     }
@@ -411,8 +459,81 @@ PA_API void pa_gantry_inputs(pa_gantry *g, double t, pa_plant_inputs *in) {
     in->y_running = g->y.running;
     in->x_count = g->x.count;
     in->y_count = g->y.count;
-    in->x_encoder = encoder_count(&g->params, 0, g->x.position - g->params.home[0]);
-    in->y_encoder = encoder_count(&g->params, 1, g->y.position - g->params.home[1]);
+    if (dynamic) {
+        in->x_encoder = rotor_count(g, 0);
+        in->y_encoder = rotor_count(g, 1);
+    } else {
+        in->x_encoder = encoder_count(&g->params, 0, g->x.position - g->params.home[0]);
+        in->y_encoder = encoder_count(&g->params, 1, g->y.position - g->params.home[1]);
+    }
+}
+
+/* BurstEvents.between: the step events of (t0, t1] of one axis's burst log
+   into g->events; their number. */
+static size_t burst_events(pa_gantry *g, int axis, double t0, double t1) {
+    const pa_pto *p = axis ? &g->y : &g->x;
+    size_t *i = &g->cursor_burst[axis];
+    int64_t *k = &g->cursor_pulse[axis];
+    size_t out = 0;
+    while (*i < p->bursts.len) {
+        const pa_burst *b = &p->bursts.v[*i];
+        while (*k < b->n) {
+            double t = b->t_first + (double)*k * b->period;
+            if (t > t1 + 1e-12) return out;
+            if (b->step != 0 && t > t0) {
+                if (out == g->events_cap) {
+                    size_t cap = g->events_cap ? 2 * g->events_cap : 256;
+                    pa_step_event *w = realloc(g->events, cap * sizeof *w);
+                    if (!w) {
+                        g->oom = 1;
+                        return out;
+                    }
+                    g->events = w;
+                    g->events_cap = cap;
+                }
+                g->events[out++] = (pa_step_event){t, b->step};
+            }
+            (*k)++;
+        }
+        if (*i == p->bursts.len - 1) return out;
+        (*i)++;
+        *k = 0;
+    }
+    return out;
+}
+
+/* DynamicGantry.apply after the machine: both motors over the interval, one sample. */
+static void drive_motors(pa_gantry *g, double t_s, double t_end) {
+    pa_samples *a = &g->samples;
+    if (!grow((void **)&a->v, &a->cap, a->len, sizeof *a->v)) {
+        g->oom = 1;
+        return;
+    }
+    pa_motor_sample *sample = &a->v[a->len++];
+    sample->t = t_end;
+    for (int axis = 0; axis < 2; axis++) {
+        pa_stepper *m = g->motor[axis];
+        size_t n = burst_events(g, axis, t_s, t_end);
+        pa_times *at = &g->at_steps[axis];
+        while (at->cap < at->len + n) {
+            if (!grow((void **)&at->v, &at->cap, at->cap, sizeof *at->v)) {
+                g->oom = 1;
+                return;
+            }
+        }
+        pa_stepper_advance(m, t_end, g->events, n, n ? at->v + at->len : NULL);
+        at->len += n;
+        pa_stepper_stats st;
+        pa_stepper_take_stats(m, &st);
+        double pos = pa_stepper_position(m), cmd = pa_stepper_command(m);
+        double *v = sample->axis[axis];
+        v[0] = pos;
+        v[1] = cmd;
+        v[2] = st.steps ? st.lag_sum / (double)st.steps : cmd - pos;
+        v[3] = st.steps ? st.lag_peak : fabs(cmd - pos);
+        v[4] = st.steps ? st.pos_max : pos;
+        v[5] = st.steps ? st.pos_min : pos;
+    }
 }
 
 /* Gantry.apply: the machine over [t_s, t_s + dt_s]; the inputs at its end. */
@@ -427,6 +548,7 @@ PA_API void pa_gantry_apply(pa_gantry *g, const pa_registers *x, const pa_regist
         if (!push_event(&g->gripper, t_s, g->gripper_closed)) g->oom = 1;
     }
     if (advance || g->has_tray_since) tray(g, advance != 0, t_s, t_end);
+    if (g->params.dynamic) drive_motors(g, t_s, t_end);
     pa_gantry_inputs(g, t_end, in);
 }
 
@@ -437,7 +559,7 @@ static const pa_pto *axis_of(const pa_gantry *g, int axis) { return axis ? &g->y
 /* PulseOutput's public attributes */
 PA_API void pa_gantry_axis(const pa_gantry *g, int axis, pa_axis_state *out) {
     const pa_pto *p = axis_of(g, axis);
-    out->position = p->position;
+    out->position = g->params.dynamic ? (int64_t)floor(rotor_pulses(g, axis) + 0.5) : p->position;
     out->count = p->count;
     out->pulses_total = p->pulses_total;
     out->clamped_intervals = p->clamped_intervals;
@@ -465,6 +587,20 @@ PA_API void pa_gantry_state_of(const pa_gantry *g, pa_gantry_state *out) {
 PA_API const pa_event *pa_gantry_gripper(const pa_gantry *g) { return g->gripper.v; }
 PA_API const double *pa_gantry_tray_advances(const pa_gantry *g) { return g->tray_advances.v; }
 PA_API const pa_event *pa_gantry_limit_open(const pa_gantry *g) { return g->limit_open.v; }
+
+PA_API const pa_motor_sample *pa_gantry_motor_samples(const pa_gantry *g, size_t *n) {
+    *n = g->samples.len;
+    return g->samples.v;
+}
+
+PA_API const double *pa_gantry_at_steps(const pa_gantry *g, int axis, size_t *n) {
+    *n = g->at_steps[axis].len;
+    return g->at_steps[axis].v;
+}
+
+PA_API double pa_gantry_rotor_pulses(const pa_gantry *g, int axis) {
+    return g->params.dynamic ? rotor_pulses(g, axis) : (double)axis_of(g, axis)->position;
+}
 
 PA_API int pa_gantry_fault_time(const pa_gantry *g, int label, double *t) {
     if (label < 0 || label >= PA_MAX_FAULTS || !g->label_order[label]) return 0;

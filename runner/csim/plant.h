@@ -1,8 +1,11 @@
-/* pickarm: the kinematic gantry and its two pulse outputs in C.
+/* pickarm: the gantry and its two pulse outputs in C.
  *
  * The twin of runner/plant/pto.py (PulseOutput) and runner/plant/gantry.py
  * (Gantry), line by line, so that the C scan loop (loop.h) can run a whole
- * simulation without leaving C.  Same IEEE double arithmetic in the same
+ * simulation without leaving C.  In dynamic mode (pa_gantry_params.dynamic)
+ * it is the twin of runner/plant/dynamic.py (DynamicGantry): a stepper.h
+ * model on each axis, driven by the pulse outputs' step events, the carriage
+ * and the encoders following the rotors, one pa_motor_sample per interval.  Same IEEE double arithmetic in the same
  * operation order (built with -ffp-contract=off), same burst log, same event
  * logs; the Python classes stay the reference, and the tests run both on the
  * same register sequences and compare every number.
@@ -17,6 +20,8 @@
 
 #include <stddef.h>
 #include <stdint.h>
+
+#include "stepper.h"
 
 /* Exported from the library; everything else is hidden (-fvisibility=hidden). */
 #ifndef PA_API
@@ -72,7 +77,18 @@ typedef struct {
     int64_t home[2];
     int64_t pulses_per_rev;            /* GantryParams.pulses_per_rev */
     int64_t encoder_counts[2];         /* GantryParams.encoder_counts, 0 = no encoder */
+    int32_t dynamic;                   /* the dynamic plant: motor[] models the axes */
+    int32_t reserved;
+    pa_stepper_params motor[2];        /* DynamicGantry.motor_params (X, Y) */
 } pa_gantry_params;
+
+/* One plant interval of the dynamic plant (records.py MotorRecord): its end,
+   and per axis (X, then Y) the RotorTrace columns in ROTOR_COLUMNS order. */
+#define PA_ROTOR_COLUMNS 6
+typedef struct {
+    double t;
+    double axis[2][PA_ROTOR_COLUMNS];  /* pos, cmd, lag_mean, lag_peak, pos_max, pos_min */
+} pa_motor_sample;
 
 /* The PLC inputs the plant provides (runner/signals.py PLANT_INPUTS order). */
 typedef struct {
@@ -122,6 +138,13 @@ PA_API const pa_event *pa_gantry_limit_open(const pa_gantry *g);   /* (t, axis) 
 /* GantryLog.fault_times for one label: 0 when the fault has not been
    injected, else 1 + the rank at which its time was set (*t). */
 PA_API int pa_gantry_fault_time(const pa_gantry *g, int label, double *t);
+/* The dynamic plant: the intervals' samples so far (NULL, *n = 0 otherwise),
+   valid until the next apply; where a rotor stands, pulses from the origin. */
+PA_API const pa_motor_sample *pa_gantry_motor_samples(const pa_gantry *g, size_t *n);
+PA_API double pa_gantry_rotor_pulses(const pa_gantry *g, int axis);
+/* The dynamic plant: the rotor's position at each step event of an axis so
+   far (RotorTrace.at_steps), valid until the next apply. */
+PA_API const double *pa_gantry_at_steps(const pa_gantry *g, int axis, size_t *n);
 
 /* Names of the enumerations above, NULL-terminated, which the Python
    binding compares with runner/signals.py and runner/plant/faults.py. */

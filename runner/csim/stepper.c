@@ -321,9 +321,11 @@ static void recheck_bridges(pa_stepper *s) {
 }
 
 /* StepperAxis.advance */
-PA_API void pa_stepper_advance(pa_stepper *s, double t1, const pa_step_event *events, size_t n) {
+PA_API void pa_stepper_advance(pa_stepper *s, double t1, const pa_step_event *events, size_t n,
+                               double *at_steps) {
     for (size_t i = 0; i < n; i++) {
         if (events[i].t > s->s.t) integrate_to(s, events[i].t);
+        if (at_steps) at_steps[i] = pa_stepper_position(s);
         s->s.n += events[i].step;
         if (s->p.chopper == PA_CHOPPER_HYSTERESIS) recheck_bridges(s);
     }

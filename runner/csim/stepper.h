@@ -68,8 +68,11 @@ typedef struct pa_stepper pa_stepper;
    parameters are not positive where they must be or memory is short. */
 PA_API pa_stepper *pa_stepper_new(const pa_stepper_params *p, int64_t start_microsteps);
 PA_API void pa_stepper_delete(pa_stepper *s);
-/* StepperAxis.advance: integrate to t1 applying the events on the way. */
-PA_API void pa_stepper_advance(pa_stepper *s, double t1, const pa_step_event *events, size_t n);
+/* StepperAxis.advance: integrate to t1 applying the events on the way;
+   at_steps (NULL: not wanted) receives the rotor's position at each event,
+   n of them (StepperAxis.at_steps). */
+PA_API void pa_stepper_advance(pa_stepper *s, double t1, const pa_step_event *events, size_t n,
+                               double *at_steps);
 PA_API void pa_stepper_set_load(pa_stepper *s, double load_torque_n_m);
 PA_API void pa_stepper_state_of(const pa_stepper *s, pa_stepper_state *out);
 /* StepperAxis.take_stats: the statistics since the last call, and a fresh start. */

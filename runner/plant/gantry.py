@@ -3,10 +3,12 @@
 Each axis is a stepper motor on a ball screw driven by one pulse output
 (:mod:`runner.plant.pto`): one pulse is one step, ``steps_per_rev x microstepping``
 steps per ``lead_m`` of travel.  The model is kinematic: the carriage follows
-every pulse the motor takes, instantly (a dynamic motor model can replace it
-behind :class:`runner.plant.base.Plant`).  Around the axes: normally closed travel
-limit switches, the gripper, the tray drive, the E-stop chain, and fault
-injection.
+every pulse the motor takes, instantly (the dynamic plant,
+:mod:`runner.plant.dynamic`, puts a motor model behind the same pulse
+outputs).  Around the axes: normally closed travel limit switches, the
+gripper, the tray drive, the E-stop chain, fault injection, and per axis an
+optional encoder (``load.<axis>.encoder_counts_per_rev``), here an ideal one
+counting from the carriage's steps since power-up.
 
 World frame: X from the pick point towards the drop positions, Y up from the
 tray bottom.  Power-up position: home, above the pick point at tray-mouth
@@ -69,6 +71,11 @@ class Gantry(Plant):
         self._home = (hx, hy)
         self._encoders = any(params.encoder_counts)
 
+    @classmethod
+    def from_config(cls, config, faults: tuple[Fault, ...] = ()) -> "Gantry":
+        """The kinematic plant of ``config``."""
+        return cls(GantryParams.from_config(config), faults)
+
     # -- Plant ------------------------------------------------------------
     def initial_inputs(self) -> dict[str, Value]:
         return self._inputs(0.0)
@@ -78,6 +85,10 @@ class Gantry(Plant):
         return self.x.position / s, self.y.position / s
 
     def apply(self, outputs: dict[str, Value], t_s: float, dt_s: float) -> dict[str, Value]:
+        return self._inputs(self._machine(outputs, t_s, dt_s))
+
+    def _machine(self, outputs: dict[str, Value], t_s: float, dt_s: float) -> float:
+        """Faults, pulse outputs, gripper and tray over the interval; its end."""
         self._has_run = True
         if self._pending and self._pending[0].at_s <= t_s:
             self._activate(t_s)
@@ -90,7 +101,7 @@ class Gantry(Plant):
             self.log.gripper.append((t_s, bool(gripper)))
         if advance or self._tray_since is not None:
             self._tray(bool(advance), t_s, t_end)
-        return self._inputs(t_end)
+        return t_end
 
     def state(self) -> GantryState:
         """The gantry now, as a record that shares nothing with the model."""

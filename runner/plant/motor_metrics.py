@@ -154,3 +154,132 @@ def torque_margin_n_m(needs: Sequence[tuple[float, float]], curve: Sequence[Curv
     """min over ``needs`` of available / safety_factor - needed, for
     ``(full_steps_per_s, needed_torque_n_m)`` pairs."""
     return min(available_torque_n_m(curve, s) / safety_factor - abs(need) for s, need in needs)
+
+
+# -- a move of a sampled run ----------------------------------------------------------
+#
+# The dynamic plant keeps one sample per scan and axis
+# (:class:`runner.plant.records.RotorTrace`: position and command at the
+# scan's end, the mean and peak lag and the position's extremes over its
+# integration steps).  These measure one axis's move on such samples, with
+# the definitions above: the peak lag and the overshoot from the per-scan
+# extremes (so from every integration step), the settled error from the
+# per-scan mean lags (a time average), the start settle from the rotor's
+# position at each pulse of the first section (the record's ``at_steps``),
+# so that the speeds are averaged over exactly one step period as in
+# :func:`start_settle_s`.
+
+#: After a move's last pulse the rotor is given this long to settle before
+#: its error is read, unless the axis moves again sooner (s): the start-stop
+#: test's settle time (characterize.START_SETTLE_S).
+SETTLE_S = 0.05
+#: The settled error is the mean lag over this window before the settle point (s).
+SETTLED_WINDOW_S = 0.005
+
+
+@dataclass(frozen=True)
+class MoveSpan:
+    """What one axis's pulses did in one move (times in s): the output left
+    standstill at ``t_start``; its pulses ran from ``t_first`` to ``t_last``;
+    ``t_next`` is the axis's next pulse after the move (inf: none);
+    ``direction`` that of the last pulse (+1 / -1).  ``first_times`` and
+    ``first_positions`` are the first section's pulses: their times and the
+    rotor's position (full steps) at each, just before the drive stepped;
+    ``step_full_steps`` is one pulse's step, signed."""
+
+    t_start: float
+    t_first: float
+    t_last: float
+    t_next: float
+    direction: int
+    first_times: tuple[float, ...]
+    first_positions: tuple[float, ...]
+    step_full_steps: float
+
+
+def pulse_settle_s(times: Sequence[float], positions: Sequence[float], step: float,
+                   t_start: float) -> float | None:
+    """:func:`start_settle_s` on the rotor's positions at the command's
+    pulses: over each step period (pulse to pulse) the command moves one
+    ``step``, so the rotor's speed averaged over that period is within 5 %
+    of the command's when it moved within 5 % of ``step``.  The time from
+    ``t_start`` to the start of the first period from which on every period
+    is within it; None if the last is not (or there is no whole period)."""
+    settled = None
+    for k in range(1, len(times)):
+        if abs((positions[k] - positions[k - 1]) - step) <= SETTLE_FRACTION * abs(step):
+            if settled is None:
+                settled = times[k - 1]
+        else:
+            settled = None
+    return None if settled is None else settled - t_start
+
+
+@dataclass(frozen=True)
+class SampledMove:
+    """One axis of one move, measured on per-scan samples (full steps, s).
+    ``steps_lost`` is the move's own loss in whole cycles: the settled error
+    after it less the one before it, each rounded to a whole cycle (the error
+    a loss leaves stays, so the next move does not count it again);
+    ``settled_error_full_steps`` is the raw error after it, counted from
+    power-up."""
+
+    peak_lag_full_steps: float
+    steps_lost: int
+    settled_error_full_steps: float
+    overshoot_full_steps: float
+    start_settle_s: float | None
+    min_torque_margin_n_m: float | None
+
+    @property
+    def lost(self) -> bool:
+        return self.steps_lost != 0
+
+
+def whole_cycles(error_full_steps: float) -> int:
+    """An error rounded to whole electrical cycles (multiples of 4 full steps)."""
+    return CYCLE_FULL_STEPS * round(error_full_steps / CYCLE_FULL_STEPS)
+
+
+def _mean_lag(t: Sequence[float], lag_mean: Sequence[float], end: float) -> float:
+    """The mean of the samples that end in (end - SETTLED_WINDOW_S, end]; the
+    last sample at or before ``end`` when none does, the first when none is."""
+    lo = bisect.bisect_right(t, end - SETTLED_WINDOW_S)
+    hi = bisect.bisect_right(t, end)
+    if hi > lo:
+        return sum(lag_mean[lo:hi]) / (hi - lo)
+    return lag_mean[max(0, min(hi, len(t)) - 1)]
+
+
+class SampledTrace:
+    """The scan-end samples of one axis as a :class:`runner.plant.stepper.Trace`
+    for the functions above (``t``, ``pos``, ``cmd``)."""
+
+    def __init__(self, t: Sequence[float], trace) -> None:
+        self.t, self.pos, self.cmd = t, trace.pos, trace.cmd
+
+
+def sampled_move(t: Sequence[float], trace, span: MoveSpan, t_end: float,
+                 margin=None) -> SampledMove:
+    """Measure one axis of one move on the samples ``t`` (scan ends) and
+    ``trace`` (a RotorTrace) up to ``t_end``, the samples' last time.
+    ``margin(trace, t0, t1)``, when given, is the torque margin of the
+    command over ``[t0, t1]`` (characterize.run_torque_margin_n_m), taken from
+    the first pulse to the last: the jump start and the stop at the start-stop
+    speed are the pull-in's question, not the pull-out curve's."""
+    settle = min(span.t_last + SETTLE_S, span.t_next, t_end)
+    before = _mean_lag(t, trace.lag_mean, span.t_first - 1e-12)
+    after = _mean_lag(t, trace.lag_mean, settle)
+    lo = bisect.bisect_left(t, span.t_first)
+    hi = max(lo + 1, bisect.bisect_right(t, settle))
+    peak = max(trace.lag_peak[lo:hi], default=0.0)
+    target = trace.cmd[hi - 1]
+    tail = range(bisect.bisect_left(t, span.t_last), hi)
+    if span.direction > 0:
+        over = max((trace.pos_max[i] - target for i in tail), default=0.0)
+    else:
+        over = max((target - trace.pos_min[i] for i in tail), default=0.0)
+    settle_s = pulse_settle_s(span.first_times, span.first_positions, span.step_full_steps, span.t_start)
+    torque = margin(SampledTrace(t, trace), span.t_first, span.t_last) if margin is not None else None
+    return SampledMove(peak, whole_cycles(after) - whole_cycles(before), after, max(0.0, over),
+                       settle_s, torque)

@@ -7,10 +7,12 @@ are the one shape in which the rest of the runner (the metrics,
 gantry after a run, whichever model ran: the Python reference
 (:meth:`runner.plant.gantry.Gantry.state`) and its C twin
 (:meth:`runner.csim.CGantry.state`) give equal records for equal runs.
+The dynamic plant (:mod:`runner.plant.dynamic`) adds a :class:`MotorRecord`.
 """
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field
 
 from runner.plant.faults import Fault, unfired
@@ -122,9 +124,46 @@ class AxisState:
     log: PulseTrainLog | None     # None when the plant was built without pulse logs
 
 
+#: The columns of a :class:`RotorTrace`, in the order the C plant stores them.
+ROTOR_COLUMNS = ("pos", "cmd", "lag_mean", "lag_peak", "pos_max", "pos_min")
+
+
+@dataclass
+class RotorTrace:
+    """One axis of the dynamic plant, one sample per plant interval (scan), in
+    full steps: at the interval's end the rotor's position (``pos``) and the
+    drive's command (``cmd``); over the interval's integration steps the mean
+    lag (command - position), the largest |lag| and the position's extremes.
+    A few numbers per scan instead of a sample per integration step (100 per
+    scan at the default 10 us): the metrics still see every step's extremes,
+    and a mean that is a time average.  ``at_steps`` is not per scan: the
+    rotor's position at each step event the drive took (the pulse log's
+    pulses but the lost ones, in order), for speeds over one step period."""
+
+    pos: array = field(default_factory=lambda: array("d"))
+    cmd: array = field(default_factory=lambda: array("d"))
+    lag_mean: array = field(default_factory=lambda: array("d"))
+    lag_peak: array = field(default_factory=lambda: array("d"))
+    pos_max: array = field(default_factory=lambda: array("d"))
+    pos_min: array = field(default_factory=lambda: array("d"))
+    at_steps: array = field(default_factory=lambda: array("d"))
+
+
+@dataclass
+class MotorRecord:
+    """What the dynamic plant's motors did: ``t`` the end of each plant
+    interval, and per axis a :class:`RotorTrace` with one sample per interval.
+    ``microstepping`` converts full steps to pulses."""
+
+    microstepping: int
+    t: array = field(default_factory=lambda: array("d"))
+    x: RotorTrace = field(default_factory=RotorTrace)
+    y: RotorTrace = field(default_factory=RotorTrace)
+
+
 @dataclass
 class GantryState:
-    """The gantry after a run."""
+    """The gantry after a run; ``motor`` only from the dynamic plant."""
 
     params: GantryParams
     faults: tuple[Fault, ...]     # injected, in the order given
@@ -133,6 +172,7 @@ class GantryState:
     log: GantryLog
     gripper_closed: bool
     rows_advanced: int
+    motor: MotorRecord | None = None
 
     @property
     def unfired_faults(self) -> list[Fault]:

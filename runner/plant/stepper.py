@@ -278,13 +278,15 @@ class StepperAxis:
     ``events`` are ``(time, step)`` pairs in time order within that span, each
     one microstep (``step`` +1 forward, -1 backward), as a pulse-train/direction
     output emits them.  A record of every ``record_every``-th integration step
-    goes to :attr:`trace` when ``record_every`` is given, and with ``stats``
-    every step updates :attr:`stats` (:class:`ScanStats`).
+    goes to :attr:`trace` when ``record_every`` is given, with ``stats``
+    every step updates :attr:`stats` (:class:`ScanStats`), and ``at_steps``
+    (a list or array) receives the rotor's position at every step event.
     """
 
     def __init__(self, params: AxisParams, start_microsteps: int = 0, *,
                  load_torque_n_m: float = 0.0, track_energy: bool = False,
-                 record_every: int | None = None, stats: bool = False) -> None:
+                 record_every: int | None = None, stats: bool = False,
+                 at_steps: list | None = None) -> None:
         self.p = params
         self.refs = reference_table(params)
         self.cycle = len(self.refs)
@@ -301,6 +303,9 @@ class StepperAxis:
         self.substeps = 0
         #: the steps' statistics since the last take_stats(), when asked for
         self.stats = ScanStats() if stats else None
+        #: when given, the rotor's position (full steps) at every step event is
+        #: appended to it, just before the drive takes the step
+        self.at_steps = at_steps
 
     def take_stats(self) -> ScanStats:
         """The statistics since the last call, and a fresh start."""
@@ -339,9 +344,12 @@ class StepperAxis:
     def advance(self, t1: float, events=()) -> None:
         """Integrate to ``t1`` applying the step events on the way."""
         s = self.state
+        at = self.at_steps
         for t_ev, step in events:
             if t_ev > s.t:
                 self._integrate_to(t_ev)
+            if at is not None:
+                at.append(self.p.full_steps_at(s.theta))
             s.n += step
             if self.p.chopper == "hysteresis":
                 self._recheck_bridges()

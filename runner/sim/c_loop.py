@@ -52,8 +52,8 @@ def unavailable(backend, plant, lib=None) -> str | None:
     reason = backend_unavailable(backend)
     if reason is not None:
         return reason
-    if type(plant) is not Gantry:
-        return "the C plant is the twin of runner.plant.gantry.Gantry only"
+    if type(plant) is not Gantry and not _is_dynamic(plant):
+        return "the C plant is the twin of runner.plant.gantry.Gantry and runner.plant.dynamic.DynamicGantry only"
     if plant.x.log is None or plant.y.log is None:
         return "the C plant always logs pulses"
     if plant.has_run:
@@ -100,7 +100,7 @@ def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_
             raise PickarmError(f"scan loop c: {reason}")
         return None
     native = backend.native_scan()
-    gantry = CGantry(plant.params, plant.faults, lib)
+    gantry = CGantry(plant.params, plant.faults, lib, motors=getattr(plant, "motor_params", None))
     try:
         loop = CLoop(gantry, native.scan, native.inputs, native.outputs,
                      [native.signals[name][1] for name in names(LOOP_INPUTS)],
@@ -116,6 +116,24 @@ def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_
     finally:
         gantry.close()
     return RunRecord(scans, scans * scan_time_s, wall, reason, recorder, operator, loop="c", plant=state)
+
+
+def _is_dynamic(plant) -> bool:
+    from runner.plant.dynamic import DynamicGantry    # not loaded for a kinematic run
+    return type(plant) is DynamicGantry
+
+
+def dynamic_twin(plant) -> CGantry | None:
+    """The C twin of a :class:`runner.plant.dynamic.DynamicGantry` at
+    power-up, for the Python loop (the same record as the Python plant, some
+    twenty times faster); None for another plant, one that has run, or
+    without the library."""
+    if not _is_dynamic(plant) or plant.has_run or len(plant.faults) > MAX_FAULTS:
+        return None
+    try:
+        return CGantry(plant.params, plant.faults, motors=plant.motor_params)
+    except PickarmError:
+        return None
 
 
 def _scan(loop: CLoop, operator: Operator, dt: float, cap_s: float, progress,

@@ -2,8 +2,10 @@
 
 :func:`simulate` writes the plan's tables, loads the program on a backend,
 runs the operator script through the scan loop (:mod:`runner.sim.loop`, or its
-C twin where it can run) and measures the run against the plan
-(:mod:`runner.sim.metrics`).
+C twin where it can run) against the plant ``simulation.plant`` names
+(:mod:`runner.plant.plants`) and measures the run against the plan
+(:mod:`runner.sim.metrics`, and on the dynamic plant its motors,
+:mod:`runner.sim.motor_run`).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from runner.backends.base import PlcBackend, program_sources
 from runner.backends.iomap import read_iomap
 from runner.plant.base import Plant
 from runner.plant.faults import Fault
-from runner.plant.gantry import Gantry
+from runner.plant.plants import make_plant
 from runner.plant.records import GantryParams, GantryState
 from runner.signals import check_required
 from runner.sim import c_loop
@@ -31,6 +33,7 @@ from runner.sim.metrics import MoveMetrics, Reference, Totals, move_metrics, mov
 from runner.sim.sim_plan import SimPlan, sim_plan_for
 
 if TYPE_CHECKING:       # the CSV writer loads only for a run with a trace
+    from runner.sim.motor_run import MotorRun
     from runner.sim.trace import TraceWriter
 
 BUILD_DIR = ROOT / "build"
@@ -61,13 +64,18 @@ def check_loop(loop: str, backend: PlcBackend, traced: bool) -> None:
 def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, scan_time_s: float,
               cap_s: float, trace: TraceWriter | None = None, progress=None) -> RunRecord:
     """Run the scans with the loop asked for (:data:`LOOPS`); both loops give
-    the same record.  A trace is written by the Python loop only."""
+    the same record.  A trace is written by the Python loop only.  Where the
+    Python loop runs the dynamic plant under ``auto``, it drives the plant's
+    C twin (the Python model runs at about real time); ``python`` runs the
+    references of both."""
     check_loop(loop, backend, trace is not None)
     record = None
     if loop != "python" and trace is None:
         record = c_loop.try_run(backend, plant, operator, scan_time_s, cap_s, progress,
                                 required=loop == "c")
     if record is None:
+        if loop == "auto":
+            plant = c_loop.dynamic_twin(plant) or plant
         record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress)
     return record
 
@@ -144,10 +152,13 @@ class SimResult:
     injected: dict[str, float]
     gantry: GantryState                     # the plant at the end of the run
     trace: Path | None = None
+    motor: MotorRun | None = None           # the dynamic plant's motors, per move (motor_run)
 
     @property
     def faulted(self) -> bool:
-        return bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped")
+        """A fault occurred, the run did not finish, or a move lost steps."""
+        return (bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped")
+                or (self.motor is not None and self.motor.lost_steps))
 
     @property
     def real_time_factor(self) -> float:
@@ -225,6 +236,7 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     plc_dir = Path(options.plc_dir)
     iomap = read_iomap(plc_dir / "softplc" / "softplc.st")
     check_required(iomap)
+    plant = make_plant(config, options.faults)     # a motor that cannot be modelled fails here
     if backend is None:
         backend = select_backend(options.backend)
     trace = None
@@ -236,7 +248,6 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     try:
         check_loop(options.loop, backend, trace is not None)
         backend.load(prepare_program(sim_plan, plc_dir, options.build_dir), dt)
-        plant = Gantry(GantryParams.from_config(config), options.faults)
         operator = Operator(rows, reset_after_s=options.reset_after_fault_s,
                             stop_s=options.stop_s, resume_after_s=options.resume_after_s)
         bar = _progress_bar(estimate, dt, options.progress)
@@ -250,20 +261,31 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
             bar.close()
     trace_path = trace.close() if trace is not None else None
     return measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
-                   csim.path_kernel())
+                   csim.path_kernel(), config=config)
 
 
 def measure(backend_name: str, rows: int, dt: float, record: RunRecord, ref: Reference,
-            trace_path: Path | None = None, path_kernel=None) -> SimResult:
+            trace_path: Path | None = None, path_kernel=None, *, config=None) -> SimResult:
     """Metrics of a finished run from its record and the plant's state in it
     (``path_kernel``: see :func:`runner.sim.metrics.move_metrics`; the C
     kernel of :func:`runner.csim.path_kernel` gives the reference's doubles
-    in about a millisecond for a full tray, where the reference takes tens)."""
+    in about a millisecond for a full tray, where the reference takes tens).
+    A run of the dynamic plant also gets its motors measured, with the motor
+    models of ``config``."""
     plant = record.plant
     windows = record.recorder.windows(record.sim_time_s)
     moves = move_metrics(windows, plant.x.log, plant.y.log, ref, record.sim_time_s, path_kernel)
+    motor = None
+    if plant.motor is not None:
+        from runner.plant.dynamic import motor_params
+        from runner.sim import motor_run
+        if config is None:
+            raise ValueError("measure: a run of the dynamic plant needs its config for the motor models")
+        params = motor_params(config)
+        motor = motor_run.measure(windows, plant, ref, params,
+                                  motor_run.margin_functions(config, ref, params), record.sim_time_s)
     return SimResult(backend_name, rows, dt, record, moves, totals(moves, ref),
-                     record.recorder.faults(), dict(plant.log.fault_times), plant, trace_path)
+                     record.recorder.faults(), dict(plant.log.fault_times), plant, trace_path, motor)
 
 
 def _progress_bar(estimate_s: float, dt: float, wanted: bool):

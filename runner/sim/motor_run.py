@@ -1,0 +1,218 @@
+"""What the dynamic plant's motors did in a soft-PLC run, per move and axis.
+
+``pickarm simulate --plant dynamic`` reports, beside :mod:`runner.sim.metrics`'
+numbers, per move and axis (an axis without pulses in a move has none):
+
+* ``peak_lag_full_steps``: the largest |command - rotor| from the move's first
+  pulse until the rotor has settled;
+* ``steps_lost``: the move's own loss in whole electrical cycles (multiples of
+  4 full steps), and ``settled_error_full_steps``, the raw settled error after
+  it (command - rotor, counted from power-up);
+* ``overshoot_full_steps``: how far the rotor ran past the final command
+  after the last pulse;
+* ``start_settle_s``: from the start until the rotor's speed stays within 5 %
+  of the command's (the paper: 0.02 s), within the first section;
+* ``min_torque_margin_n_m``: the smallest margin of the pull-out torque /
+  ``planning.torque_safety_factor`` over what the command needs, from the
+  first pulse to the last.
+
+The definitions are :func:`runner.plant.motor_metrics.sampled_move`'s, on the
+plant's :class:`runner.plant.records.MotorRecord` (one sample per scan); the
+move windows and each axis's pulses are those of :mod:`runner.sim.metrics`
+(the same windows, the same pulse ranges), so the lists line up with
+``SimResult.moves``.  Also: the rotor's deviation from the planned circle at
+the paper's Table 8 points along trajectory 1 (:func:`table8_rotor`).
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right
+from dataclasses import dataclass
+
+from runner.plant.motor_metrics import MoveSpan, SampledMove, sampled_move
+from runner.plant.records import MotorRecord
+from runner.sim.metrics import TABLE8_X_M, AxisPulses, MoveWindow, Reference
+
+
+@dataclass(frozen=True)
+class MotorMove:
+    """One move's motors: X and Y (None: the axis had no pulse in it)."""
+
+    x: SampledMove | None
+    y: SampledMove | None
+
+
+@dataclass(frozen=True)
+class MotorTotals:
+    """The run's motors per axis: the largest peak lag, the steps lost in
+    all (whole cycles), the settled error at the end, the largest overshoot,
+    the slowest start settle (None: some start never settled within its first
+    section), the smallest torque margin."""
+
+    peak_lag_full_steps: dict[str, float]
+    steps_lost: dict[str, int]
+    settled_error_full_steps: dict[str, float | None]
+    overshoot_full_steps: dict[str, float]
+    start_settle_s: dict[str, float | None]
+    min_torque_margin_n_m: dict[str, float | None]
+
+
+@dataclass(frozen=True)
+class MotorRun:
+    moves: list[MotorMove]
+    totals: MotorTotals
+    table8: list[tuple[float, float]] | None      # (X m, rotor Y - planned Y, m), trajectory 1
+
+    @property
+    def lost_steps(self) -> bool:
+        return any(m is not None and m.lost for mv in self.moves for m in (mv.x, mv.y))
+
+
+def _first_segment(axis_table):
+    return next(s for s in axis_table.segments if s.pulses)
+
+
+class _Steps:
+    """An axis's pulses numbered as the drive's step events (the lost pulses,
+    which the drive never saw, left out): the index into ``at_steps``."""
+
+    def __init__(self, a: AxisPulses) -> None:
+        self.a = a
+        self.cum = [0]
+        for _, _, n, step in a.bursts:
+            self.cum.append(self.cum[-1] + (n if step else 0))
+
+    def index(self, i: int) -> int:
+        """The step event of pulse ``i`` (that of the next step event if ``i`` was lost)."""
+        b = bisect_right(self.a.cum, i) - 1
+        return self.cum[b] + ((i - self.a.cum[b]) if self.a.bursts[b][3] else 0)
+
+
+def _step_of(a: AxisPulses, i: int) -> int:
+    return a.bursts[bisect_right(a.cum, i) - 1][3]
+
+
+def _span(a: AxisPulses, steps: _Steps, at_steps, i0: int, i1: int, t_window: float,
+          table_axis, microstepping: int) -> MoveSpan:
+    first = _first_segment(table_axis)
+    t_first = a.time(i0)
+    count, start = a.starts_in(t_window - 1e-9, t_first + 1e-12)
+    hz = first.start_hz if first.start_hz > 0 else first.end_hz
+    t_start = start if count else t_first - 1.0 / hz
+    # the first section's pulses the drive took, with the rotor at each
+    kept = [i for i in range(i0, min(i0 + first.pulses, i1)) if _step_of(a, i)]
+    times = tuple(a.time(i) for i in kept)
+    positions = tuple(at_steps[steps.index(i)] for i in kept)
+    step = (1 if first.forward else -1) if table_axis is not None else 1
+    return MoveSpan(t_start, t_first, a.time(i1 - 1), a.time(i1) if i1 < a.total else math.inf,
+                    1 if _step_of(a, i1 - 1) >= 0 else -1, times, positions,
+                    (1 if _step_of(a, i0) >= 0 else -1) / microstepping)
+
+
+def measure(windows: list[MoveWindow], plant, ref: Reference, params, margins,
+            t_run_end: float) -> MotorRun:
+    """The motors of a finished run.  ``plant`` is the run's GantryState (with
+    its ``motor`` record), ``params`` the X and Y AxisParams, ``margins`` per
+    axis the torque-margin function of :func:`sampled_move` (or None)."""
+    rec: MotorRecord = plant.motor
+    pulses = (AxisPulses.from_log(plant.x.log, ref.home_steps[0]),
+              AxisPulses.from_log(plant.y.log, ref.home_steps[1]))
+    traces = (rec.x, rec.y)
+    steps = tuple(_Steps(a) for a in pulses)
+    t = rec.t
+    t_last = t[-1] if len(t) else 0.0
+    moves: list[MotorMove] = []
+    for n, w in enumerate(windows):
+        table = ref.moves.get(w.move_id)
+        if table is None:                 # a recovery home: no table, no entry in the moves
+            continue
+        t_end = windows[n + 1].t_start_s if n + 1 < len(windows) else t_run_end
+        t_end = max(t_end, w.t_end_s)
+        axes = []
+        for k, a in enumerate(pulses):
+            i0, i1 = a.index_range(w.t_start_s - 1e-12, t_end + 1e-12)
+            if i1 <= i0:
+                axes.append(None)
+                continue
+            span = _span(a, steps[k], traces[k].at_steps, i0, i1, w.t_start_s, (table.x, table.y)[k],
+                         rec.microstepping)
+            axes.append(sampled_move(t, traces[k], span, t_last, margins[k]))
+        moves.append(MotorMove(*axes))
+    return MotorRun(moves, totals(moves, rec), table8_rotor(windows, rec, ref))
+
+
+def margin_functions(config, ref: Reference, params):
+    """Per axis, the torque margin of a command (:func:`sampled_move`'s
+    ``margin``): the pull-out torque of the cached coarse curve
+    (:func:`runner.plant.motor_check.pull_out`, up to the fastest section the
+    tables play) / ``planning.torque_safety_factor``, less the command's
+    need over 5 ms windows; None for an axis the tables never move."""
+    from runner.plant import characterize as ch
+    from runner.plant import motor_check as mc
+
+    out = []
+    for axis, p in zip(("x", "y"), params):
+        rates = [max(s.start_hz, s.end_hz) / p.microstepping for mv in ref.moves.values()
+                 for s in getattr(mv, axis).segments if s.pulses]
+        if not rates:
+            out.append(None)
+            continue
+        curve = ch.curve_points([mc.pull_out(p, s) for s in mc.coarse_speeds(max(rates))])
+        factor = config.planning.torque_safety_factor
+
+        def margin(trace, t0, t1, p=p, curve=curve):
+            return ch.run_torque_margin_n_m(trace, p, curve, factor, MARGIN_WINDOW_S, t0, t1)
+        out.append(margin)
+    return tuple(out)
+
+
+#: The torque margin's window over the command (characterize.run_torque_margin_n_m).
+MARGIN_WINDOW_S = 0.005
+
+
+def totals(moves: list[MotorMove], rec: MotorRecord) -> MotorTotals:
+    out = {key: {} for key in ("peak", "lost", "error", "over", "settle", "margin")}
+    for k, axis in enumerate(("x", "y")):
+        done = [m for mv in moves if (m := (mv.x, mv.y)[k]) is not None]
+        trace = (rec.x, rec.y)[k]
+        out["peak"][axis] = max((m.peak_lag_full_steps for m in done), default=0.0)
+        out["lost"][axis] = sum(m.steps_lost for m in done)
+        out["error"][axis] = trace.lag_mean[-1] if len(trace.lag_mean) else None
+        out["over"][axis] = max((m.overshoot_full_steps for m in done), default=0.0)
+        settles = [m.start_settle_s for m in done]
+        out["settle"][axis] = None if None in settles else max(settles, default=None)
+        margins = [m.min_torque_margin_n_m for m in done if m.min_torque_margin_n_m is not None]
+        out["margin"][axis] = min(margins, default=None)
+    return MotorTotals(out["peak"], out["lost"], out["error"], out["over"], out["settle"], out["margin"])
+
+
+def table8_rotor(windows: list[MoveWindow], rec: MotorRecord, ref: Reference) -> list[tuple[float, float]] | None:
+    """Where the rotors stood at the paper's Table 8 points along the first
+    arc1 of the run: for each X, the scan at whose end the X rotor first
+    reached it, both rotors' positions interpolated linearly to that instant
+    within the scan, and the Y rotor against the planned circle at the rotor's
+    X (m).  None without an arc1."""
+    w = next((w for w in windows if w.move_id == 2), None)
+    circle = ref.circles.get(2)
+    if w is None or circle is None or not len(rec.t):
+        return None
+    m, spm = rec.microstepping, float(ref.steps_per_m)
+    t = rec.t
+    lo = max(0, bisect_left(t, w.t_start_s))
+    xs = [p * m / spm for p in rec.x.pos]
+    ys = [p * m / spm for p in rec.y.pos]
+    cx, cy = circle.center
+    out = []
+    k = lo
+    for X in TABLE8_X_M:
+        while k < len(t) and xs[k] < X:
+            k += 1
+        if k >= len(t):
+            break
+        u = 1.0 if k == 0 or xs[k] == xs[k - 1] else (X - xs[k - 1]) / (xs[k] - xs[k - 1])
+        x_at = xs[k - 1] + u * (xs[k] - xs[k - 1]) if k else xs[k]
+        y_at = ys[k - 1] + u * (ys[k] - ys[k - 1]) if k else ys[k]
+        y_plan = cy + math.sqrt(max(circle.radius ** 2 - (x_at - cx) ** 2, 0.0))
+        out.append((X, y_at - y_plan))
+    return out
