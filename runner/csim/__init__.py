@@ -446,7 +446,7 @@ class CStepper:
     tests and for runs that want the model without a plant."""
 
     def __init__(self, params, start_microsteps: int = 0, *, track_energy: bool = False,
-                 lib: ctypes.CDLL | None = None) -> None:
+                 at_steps=None, lib: ctypes.CDLL | None = None) -> None:
         lib = lib if lib is not None else get_lib()
         c = stepper_params(params)
         c.track_energy = bool(track_energy)
@@ -458,6 +458,8 @@ class CStepper:
         self._handle = handle
         self._close = weakref.finalize(self, lib.pa_stepper_delete, handle)
         self._load = 0.0
+        #: StepperAxis.at_steps: the rotor's position at every step event, when given
+        self.at_steps = at_steps
 
     def close(self) -> None:
         self._close()
@@ -466,7 +468,10 @@ class CStepper:
         """Integrate to ``t1`` applying ``events``, ``(time, +1 | -1)`` in time order."""
         n = len(events)
         array = (StepEvent * max(1, n))(*events) if n else None
-        self._lib.pa_stepper_advance(self._handle, t1, array, n, None)
+        at = (ctypes.c_double * n)() if n and self.at_steps is not None else None
+        self._lib.pa_stepper_advance(self._handle, t1, array, n, at)
+        if at is not None:
+            self.at_steps.extend(at)
 
     @property
     def load_torque_n_m(self) -> float:

@@ -259,6 +259,30 @@ class SampledTrace:
         self.t, self.pos, self.cmd = t, trace.pos, trace.cmd
 
 
+def deviation_at_x(xs: Sequence[float], ys: Sequence[float], center: tuple[float, float],
+                   radius: float, x_points: Sequence[float], start: int = 0) -> list[tuple[float, float]]:
+    """Where a sampled path (positions in m, one sample per scan) first reaches
+    each X of ``x_points`` from sample ``start`` on: both coordinates
+    interpolated linearly to that instant within the sample interval, and the
+    Y there less the circle's upper Y at that X (the paper's Table 8 check).
+    Points the path never reaches are left out."""
+    cx, cy = center
+    out = []
+    k = start
+    for X in x_points:
+        while k < len(xs) and xs[k] < X:
+            k += 1
+        if k >= len(xs):
+            break
+        if k > start and xs[k] != xs[k - 1]:
+            u = (X - xs[k - 1]) / (xs[k] - xs[k - 1])
+            x_at, y_at = xs[k - 1] + u * (xs[k] - xs[k - 1]), ys[k - 1] + u * (ys[k] - ys[k - 1])
+        else:
+            x_at, y_at = xs[k], ys[k]
+        out.append((X, y_at - (cy + math.sqrt(max(radius * radius - (x_at - cx) ** 2, 0.0)))))
+    return out
+
+
 def sampled_move(t: Sequence[float], trace, span: MoveSpan, t_end: float,
                  margin=None) -> SampledMove:
     """Measure one axis of one move on the samples ``t`` (scan ends) and

@@ -20,6 +20,7 @@ rows the reproduction report sets beside the paper's numbers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from codegen.config import Config
@@ -131,3 +132,179 @@ def report_rows(config: Config):
                  f"{f18.overshoot_full_steps:.2f}",
                  "the same run: how far the rotor ran past the last commanded step, full steps"),
     ]
+
+
+# -- Table 8 and the rectangular baseline on the model ------------------------------
+#
+# Both play tables straight on the model, as an ideal pulse output plays them
+# (characterize.table_events: each section back to back, a ramp linear),
+# from rest, sampled per scan as the dynamic plant samples its motors
+# (dynamic.play_sampled) and measured as a soft-PLC run's moves are
+# (motor_metrics.sampled_move, deviation_at_x): the same definitions as
+# `pickarm simulate --plant dynamic`, without the PLC's scan timing.
+
+#: After a table's last pulse the model runs on this long to settle (s).
+PLAY_SETTLE_S = 0.1
+
+
+@dataclass(frozen=True)
+class Table8Point:
+    """At one of Table 8's X (m): the Y deviation from the planned circle of
+    the rotors (``rotor_m``) and of the command, the staircase the pulses make
+    (``command_m``), sampled alike."""
+
+    x_m: float
+    rotor_m: float
+    command_m: float
+
+
+@dataclass(frozen=True)
+class PlayedStartStop:
+    """One axis of one sub-move of a trip played on the model from rest:
+    where it starts and stops (pulses/s) and how the rotor did."""
+
+    trip: str              # "rectangular" or "paper"
+    move: str              # the table's name
+    axis: str
+    travel_m: float        # the pulses' travel, both ways (the arc's Y rises and falls)
+    start_hz: float
+    stop_hz: float
+    measured: object       # motor_metrics.SampledMove
+
+
+def _moving_axes(table):
+    return [(name, getattr(table, name)) for name in ("x", "y")
+            if any(s.pulses for s in getattr(table, name).segments)]
+
+
+def _play_axis(config, p, table, axis_name: str, start_microsteps: int):
+    """(t, trace, events) of one axis of ``table`` played from rest."""
+    from runner.plant.characterize import table_events
+    from runner.plant.dynamic import play_sampled
+    events = table_events(getattr(table, axis_name), table.durations_s)
+    t, trace = play_sampled(p, events, events[-1][0] + PLAY_SETTLE_S, float(config.plc.scan_time_s),
+                            start_microsteps)
+    return t, trace, events
+
+
+def _measure(p, table, axis_name: str, t, trace, events):
+    from runner.plant.motor_metrics import MoveSpan, sampled_move
+    first = next(s for s in getattr(table, axis_name).segments if s.pulses)
+    m = p.microstepping
+    span = MoveSpan(0.0, events[0][0], events[-1][0], math.inf, events[-1][1],
+                    tuple(e[0] for e in events[:first.pulses]), tuple(trace.at_steps[:first.pulses]),
+                    events[0][1] / m)
+    return sampled_move(t, trace, span, t[-1])
+
+
+def table8_model(config) -> list[Table8Point]:
+    """Trajectory 1's arc (the configured plan's arc1 table) played on the X
+    and Y models from the tray mouth above the pick point: the rotors' and
+    the command's Y deviation from the planned circle where each first
+    reaches a Table 8 X."""
+    from codegen.plan.planner import plan
+    from runner.plant.dynamic import motor_params
+    from runner.plant.motor_metrics import deviation_at_x
+    from runner.plant.records import GantryParams
+    from runner.sim.metrics import TABLE8_X_M
+
+    planned = plan(config)
+    arc, circle = planned.tables.arc1, planned.trajectory1.circle
+    px, py = motor_params(config)
+    hx, hy = GantryParams.from_config(config).home_steps()
+    tx, trx, _ = _play_axis(config, px, arc, "x", hx)
+    ty, try_, _ = _play_axis(config, py, arc, "y", hy)
+    n = min(len(tx), len(ty))
+    per_m = px.microstepping / config.steps_per_m
+    center, radius = (float(circle.center[0]), float(circle.center[1])), float(circle.radius)
+
+    def deviations(column):
+        xs = [v * per_m for v in getattr(trx, column)[:n]]
+        ys = [v * per_m for v in getattr(try_, column)[:n]]
+        return deviation_at_x(xs, ys, center, radius, TABLE8_X_M)
+    return [Table8Point(x, rotor, command) for (x, rotor), (_, command)
+            in zip(deviations("pos"), deviations("cmd"))]
+
+
+def trip_start_stops(config) -> list[PlayedStartStop]:
+    """Every start-stop of a one-way trip to drop position 1, played on the
+    model from rest: the rectangular baseline's three sub-moves
+    (codegen.plan.rectangular: up, across, down) and the paper's path (the
+    lift, then arc1 on both axes), each axis from where the trip has it."""
+    from codegen.plan.planner import plan
+    from codegen.plan.rectangular import rectangular_tables
+    from runner.plant.dynamic import motor_params
+
+    params = dict(zip(("x", "y"), motor_params(config)))
+    spm = config.steps_per_m
+    g = config.geometry
+    mouth = round(g.tray_mouth_height_m * spm)
+    rect = rectangular_tables(config, g.drop1_x_m)
+    planned = plan(config).tables
+    starts = {("rectangular", "rect_up", "y"): 0, ("rectangular", "rect_across", "x"): 0,
+              ("rectangular", "rect_down", "y"): mouth + round(g.arc_rise_m * spm),
+              ("paper", "lift", "y"): 0, ("paper", "arc1", "x"): 0, ("paper", "arc1", "y"): mouth}
+    out = []
+    for trip, tables in (("rectangular", rect), ("paper", (planned.lift, planned.arc1))):
+        for table in tables:
+            for axis_name, axis in _moving_axes(table):
+                p = params[axis_name]
+                t, trace, events = _play_axis(config, p, table, axis_name, starts[(trip, table.name, axis_name)])
+                moving = [s for s in axis.segments if s.pulses]
+                out.append(PlayedStartStop(trip, table.name, axis_name,
+                                           sum(s.pulses for s in axis.segments) / spm,
+                                           moving[0].start_hz, moving[-1].end_hz,
+                                           _measure(p, table, axis_name, t, trace, events)))
+    return out
+
+
+def _settle_text(s: float | None) -> str:
+    return "not within the first section" if s is None else f"{s:.3f} s"
+
+
+def table8_rows(config):
+    """Table 8's check points on the model (:func:`table8_model`), as rows of
+    the reproduction report.  The paper's bench column is not in the
+    repository's transcription of the paper (codegen/paper/numbers.py holds
+    Table 8's theoretical Y only), so the rows say so instead of a number."""
+    from codegen.paper.report import ModelRow
+    how = ("the rotors of the dynamic model playing arc1 (the configured plan's tables) from rest as "
+           "an ideal pulse output plays them, sampled per scan: rotor Y less the planned circle at the "
+           "rotor's X where the X rotor first reaches it (the paper's bench column is not transcribed "
+           "here)")
+    return [ModelRow(f"t8.dev{k:02d}", f"Table 8 (section 5.4), Y deviation at X = {p.x_m:g} m",
+                     "not transcribed", "mm", f"{p.rotor_m * 1e3:+.3f}",
+                     f"{how if k == 1 else 'as `t8.dev01`'}; the pulses' own staircase there "
+                     f"{p.command_m * 1e3:+.3f} mm")
+            for k, p in enumerate(table8_model(config), 1)]
+
+
+def start_stop_rows(config):
+    """The start-stops of a one-way trip, rectangular against the paper's
+    path, played on the model (:func:`trip_start_stops`), as rows of the
+    reproduction report: one per sub-move and axis, and the count."""
+    from codegen.paper.report import ModelRow
+    played = trip_start_stops(config)
+    names = {"rect_up": "up", "rect_across": "across", "rect_down": "down"}
+    rows = []
+    for s in played:
+        m = s.measured
+        move = names.get(s.move, s.move)
+        rows.append(ModelRow(
+            f"s53.model.{s.trip}.{move}.{s.axis}",
+            f"Section 5.3, {s.trip} trip: {move}, {s.axis.upper()} {s.travel_m * 1e3:.0f} mm of travel",
+            "-", "full steps", f"{m.steps_lost:+d} lost",
+            f"starts at {s.start_hz:.1f} and stops at {s.stop_hz:.1f} pulses/s; peak lag "
+            f"{m.peak_lag_full_steps:.2f}, settled error {m.settled_error_full_steps:+.2f}, overshoot "
+            f"{m.overshoot_full_steps:.2f} full steps; start settle {_settle_text(m.start_settle_s)}; "
+            "played from rest on the model by an ideal pulse output"))
+    count = {trip: [s for s in played if s.trip == trip] for trip in ("rectangular", "paper")}
+    lossy = {trip: sum(s.measured.lost for s in runs) for trip, runs in count.items()}
+    rows.append(ModelRow(
+        "s53.model.start_stops", "Abstract, start-stops reduced", "6 to 1", "",
+        f"{len(count['rectangular'])} and {len(count['paper'])} a trip",
+        f"motor starts from standstill of a one-way trip to drop position 1, rectangular and the "
+        f"paper's path (the lift, then the arc's X and Y together), twice that a cycle; on the model "
+        f"{lossy['rectangular']} and {lossy['paper']} of them lose steps (rows above). The paper "
+        "counts the arc's simultaneous start once and leaves out the lift and the descent"))
+    return rows

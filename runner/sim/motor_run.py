@@ -30,7 +30,7 @@ import math
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 
-from runner.plant.motor_metrics import MoveSpan, SampledMove, sampled_move
+from runner.plant.motor_metrics import MoveSpan, SampledMove, deviation_at_x, sampled_move
 from runner.plant.records import MotorRecord
 from runner.sim.metrics import TABLE8_X_M, AxisPulses, MoveWindow, Reference
 
@@ -198,21 +198,7 @@ def table8_rotor(windows: list[MoveWindow], rec: MotorRecord, ref: Reference) ->
     if w is None or circle is None or not len(rec.t):
         return None
     m, spm = rec.microstepping, float(ref.steps_per_m)
-    t = rec.t
-    lo = max(0, bisect_left(t, w.t_start_s))
     xs = [p * m / spm for p in rec.x.pos]
     ys = [p * m / spm for p in rec.y.pos]
-    cx, cy = circle.center
-    out = []
-    k = lo
-    for X in TABLE8_X_M:
-        while k < len(t) and xs[k] < X:
-            k += 1
-        if k >= len(t):
-            break
-        u = 1.0 if k == 0 or xs[k] == xs[k - 1] else (X - xs[k - 1]) / (xs[k] - xs[k - 1])
-        x_at = xs[k - 1] + u * (xs[k] - xs[k - 1]) if k else xs[k]
-        y_at = ys[k - 1] + u * (ys[k] - ys[k - 1]) if k else ys[k]
-        y_plan = cy + math.sqrt(max(circle.radius ** 2 - (x_at - cx) ** 2, 0.0))
-        out.append((X, y_at - y_plan))
-    return out
+    return deviation_at_x(xs, ys, tuple(map(float, circle.center)), float(circle.radius), TABLE8_X_M,
+                          max(0, bisect_left(rec.t, w.t_start_s)))

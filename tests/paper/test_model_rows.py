@@ -1,0 +1,52 @@
+"""The reproduction report's dynamic-model rows beyond Figures 17-18: Table
+8's check points and the start-stops of the rectangular baseline against the
+paper's path, played on the model (runner/plant/paper_runs.py); the C twin
+and the Python model give the same rows."""
+
+from __future__ import annotations
+
+import pytest
+
+from codegen.config import load_config
+from runner.plant import dynamic, paper_runs
+from runner.plant.stepper import StepperAxis
+
+CONFIG = load_config(None)
+
+
+@pytest.fixture(scope="module")
+def played():
+    return paper_runs.trip_start_stops(CONFIG)
+
+
+def test_the_trips_start_stops_and_which_lose_steps(played):
+    """Rectangular: up (Y), across (X), down (Y); the paper's path: the lift
+    (Y), the arc on X and Y.  On the default model only the arc's Y, which
+    starts and stops at 179 pulses/s in the low-frequency resonance, loses
+    steps, in whole cycles; the rectangle's sub-moves start above it."""
+    got = [(s.trip, s.move, s.axis) for s in played]
+    assert got == [("rectangular", "rect_up", "y"), ("rectangular", "rect_across", "x"),
+                   ("rectangular", "rect_down", "y"), ("paper", "lift", "y"), ("paper", "arc1", "x"),
+                   ("paper", "arc1", "y")]
+    lost = {(s.trip, s.move, s.axis): s.measured.steps_lost for s in played}
+    assert lost[("paper", "arc1", "y")] != 0 and lost[("paper", "arc1", "y")] % 4 == 0
+    assert all(v == 0 for k, v in lost.items() if k != ("paper", "arc1", "y"))
+    arc_y = next(s for s in played if s.move == "arc1" and s.axis == "y")
+    assert 170 < arc_y.start_hz < 190
+    assert min(s.start_hz for s in played if s.trip == "rectangular") > 300
+
+
+def test_table8_on_the_model(played):
+    points = paper_runs.table8_model(CONFIG)
+    assert [p.x_m for p in points] == [0.023, 0.046, 0.0575, 0.069, 0.092]
+    # the pulses' staircase stays within a third of a millimetre of the circle; the rotors
+    # are off by what the arc's Y lost (a full step is 0.05 mm)
+    assert all(abs(p.command_m) < 3.5e-4 for p in points)
+    assert all(p.rotor_m < -1e-3 for p in points)
+
+
+def test_the_python_model_gives_the_c_twins_rows(monkeypatch, played):
+    monkeypatch.setattr(dynamic, "model_axis",
+                        lambda p, start=0, at_steps=None: StepperAxis(p, start, stats=True, at_steps=at_steps))
+    python = paper_runs.trip_start_stops(CONFIG)
+    assert [s.measured for s in python] == [s.measured for s in played]
