@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-BENCHES = ("plan_bench.py", "sim_bench.py", "ruckig_bench.py", "motor_bench.py")
+BENCHES = ("plan_bench.py", "sim_bench.py", "ruckig_bench.py", "motor_bench.py", "dynamic_bench.py")
 
 
 def main() -> int:

@@ -210,21 +210,21 @@ def per_scan_python_loop(backend: str, build: Path) -> dict[str, float]:
     timed_backend = _Timed(inner, ("write_inputs", "scan", "read_outputs"))
     timed_backend.name = inner.name
     timed_backend.load = inner.load
-    original = sim.Gantry
+    original = sim.make_plant
     plants: list[_Timed] = []
 
-    def timed_gantry(*args, **kwargs):
+    def timed_plant(*args, **kwargs):
         g = original(*args, **kwargs)
         t = _Timed(g, ("apply",))
         plants.append(t)
         return t
 
-    sim.Gantry = timed_gantry
+    sim.make_plant = timed_plant
     try:
         result = sim.simulate(config, sim.SimOptions(rows=ROWS, build_dir=build, loop="python"),
                               backend=timed_backend, sim_plan=planned)
     finally:
-        sim.Gantry = original
+        sim.make_plant = original
     scans = result.record.scans
     loop = result.record.wall_s
     b, p = timed_backend.seconds, plants[0].seconds

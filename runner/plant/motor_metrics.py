@@ -198,18 +198,26 @@ class MoveSpan:
 
 
 def pulse_settle_s(times: Sequence[float], positions: Sequence[float], step: float,
-                   t_start: float) -> float | None:
+                   t_start: float, pulses: int = 1) -> float | None:
     """:func:`start_settle_s` on the rotor's positions at the command's
-    pulses: over each step period (pulse to pulse) the command moves one
-    ``step``, so the rotor's speed averaged over that period is within 5 %
-    of the command's when it moved within 5 % of ``step``.  The time from
-    ``t_start`` to the start of the first period from which on every period
-    is within it; None if the last is not (or there is no whole period)."""
+    pulses: over ``pulses`` pulse periods the command moves ``pulses x step``,
+    so the rotor's speed averaged over them is within 5 % of the command's
+    when it moved within 5 % of that.  The time from ``t_start`` to the start
+    of the first window from which on every window is within it; None if the
+    last is not (or there is no whole window).
+
+    The window is one full step (``pulses`` = microstepping): at full step
+    that is one pulse period, the average over one command step period of
+    :func:`start_settle_s`; with microsteps the rotor's advance per microstep
+    is uneven with a period of one full step (the detent torque and the
+    drive's current table), so a speed over one microstep never stays within
+    5 %, while over a full step it does once the start has settled."""
     settled = None
-    for k in range(1, len(times)):
-        if abs((positions[k] - positions[k - 1]) - step) <= SETTLE_FRACTION * abs(step):
+    want = pulses * step
+    for k in range(pulses, len(times)):
+        if abs((positions[k] - positions[k - pulses]) - want) <= SETTLE_FRACTION * abs(want):
             if settled is None:
-                settled = times[k - 1]
+                settled = times[k - pulses]
         else:
             settled = None
     return None if settled is None else settled - t_start
@@ -303,7 +311,8 @@ def sampled_move(t: Sequence[float], trace, span: MoveSpan, t_end: float,
         over = max((trace.pos_max[i] - target for i in tail), default=0.0)
     else:
         over = max((target - trace.pos_min[i] for i in tail), default=0.0)
-    settle_s = pulse_settle_s(span.first_times, span.first_positions, span.step_full_steps, span.t_start)
+    settle_s = pulse_settle_s(span.first_times, span.first_positions, span.step_full_steps, span.t_start,
+                              max(1, round(1.0 / abs(span.step_full_steps))))
     torque = margin(SampledTrace(t, trace), span.t_first, span.t_last) if margin is not None else None
     return SampledMove(peak, whole_cycles(after) - whole_cycles(before), after, max(0.0, over),
                        settle_s, torque)
