@@ -98,12 +98,15 @@ RUN_CHUNK, RUN_DONE, RUN_FAULT, RUN_STOPPED, RUN_ERROR = 0, 1, 2, 3, -1
 
 # ---------------------------------------------------------------- struct mirrors
 
+#: The double members of pa_stepper_params, each the AxisParams field of that name.
+STEPPER_DOUBLES = ("resistance_ohm", "inductance_h", "km_n_m_per_a", "detent_n_m", "supply_v", "current_a",
+                   "current_tau_s", "band_a", "inertia_kg_m2", "viscous_n_m_s", "coulomb_n_m",
+                   "gravity_n_m", "efficiency", "time_step_s")
+
+
 class StepperParams(ctypes.Structure):
     """stepper.h pa_stepper_params: runner.plant.stepper.AxisParams."""
-    _fields_ = [(name, ctypes.c_double) for name in (
-        "resistance_ohm", "inductance_h", "km_n_m_per_a", "detent_n_m", "supply_v", "current_a",
-        "current_tau_s", "band_a", "inertia_kg_m2", "viscous_n_m_s", "coulomb_n_m", "gravity_n_m",
-        "efficiency", "time_step_s")] + [
+    _fields_ = [(name, ctypes.c_double) for name in STEPPER_DOUBLES] + [
         ("rotor_teeth", ctypes.c_int32), ("microstepping", ctypes.c_int32),
         ("chopper", ctypes.c_int32), ("track_energy", ctypes.c_int32)]
 
@@ -430,9 +433,8 @@ def stepper_params(p) -> StepperParams:
     """The C record of a :class:`runner.plant.stepper.AxisParams`."""
     from codegen.config import CHOPPERS
     c = StepperParams()
-    for name, kind in StepperParams._fields_:
-        if kind is ctypes.c_double:            # the AxisParams field of the same name
-            setattr(c, name, getattr(p, name))
+    for name in STEPPER_DOUBLES:
+        setattr(c, name, getattr(p, name))
     c.rotor_teeth, c.microstepping = p.rotor_teeth, p.microstepping
     c.chopper = CHOPPERS.index(p.chopper)
     return c

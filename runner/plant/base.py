@@ -2,10 +2,11 @@
 
 The runner calls :meth:`Plant.apply` once per scan with the outputs the scan
 left, and feeds what it returns to the next scan as inputs; after the run it
-reads the plant through :meth:`Plant.state`.  The kinematic ball-screw gantry
-(:mod:`runner.plant.gantry`, and its C twin :class:`runner.csim.CGantry`) is
-the one plant today; a dynamic stepper-motor model can sit beside it behind
-the same interface.
+reads the plant through :meth:`Plant.state`.  Two plants sit behind it
+(:mod:`runner.plant.plants` names them): the kinematic ball-screw gantry
+(:mod:`runner.plant.gantry`) and the dynamic one with a stepper-motor model
+per axis (:mod:`runner.plant.dynamic`), each with its C twin
+(:class:`runner.csim.CGantry`).
 """
 
 from __future__ import annotations

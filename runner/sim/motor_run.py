@@ -104,7 +104,6 @@ def _span(a: AxisPulses, steps: _Steps, at_steps, i0: int, i1: int, t_window: fl
     kept = [i for i in range(i0, min(i0 + first.pulses, i1)) if _step_of(a, i)]
     times = tuple(a.time(i) for i in kept)
     positions = tuple(at_steps[steps.index(i)] for i in kept)
-    step = (1 if first.forward else -1) if table_axis is not None else 1
     return MoveSpan(t_start, t_first, a.time(i1 - 1), a.time(i1) if i1 < a.total else math.inf,
                     1 if _step_of(a, i1 - 1) >= 0 else -1, times, positions,
                     (1 if _step_of(a, i0) >= 0 else -1) / microstepping)
