@@ -70,7 +70,7 @@ class MotorRun:
 
 
 def _first_segment(axis_table):
-    return next(s for s in axis_table.segments if s.pulses)
+    return next((s for s in axis_table.segments if s.pulses), None)
 
 
 class _Steps:
@@ -98,10 +98,16 @@ def _span(a: AxisPulses, steps: _Steps, at_steps, i0: int, i1: int, t_window: fl
     first = _first_segment(table_axis)
     t_first = a.time(i0)
     count, start = a.starts_in(t_window - 1e-9, t_first + 1e-12)
-    hz = first.start_hz if first.start_hz > 0 else first.end_hz
-    t_start = start if count else t_first - 1.0 / hz
-    # the first section's pulses the drive took, with the rotor at each
-    kept = [i for i in range(i0, min(i0 + first.pulses, i1)) if _step_of(a, i)]
+    if count:
+        t_start = start
+    elif first is not None:
+        t_start = t_first - 1.0 / (first.start_hz if first.start_hz > 0 else first.end_hz)
+    else:
+        t_start = t_first
+    # the first section's pulses the drive took, with the rotor at each (none
+    # when the table gives the axis no section: no start settle to measure)
+    end = min(i0 + first.pulses, i1) if first is not None else i0
+    kept = [i for i in range(i0, end) if _step_of(a, i)]
     times = tuple(a.time(i) for i in kept)
     positions = tuple(at_steps[steps.index(i)] for i in kept)
     return MoveSpan(t_start, t_first, a.time(i1 - 1), a.time(i1) if i1 < a.total else math.inf,
@@ -109,11 +115,10 @@ def _span(a: AxisPulses, steps: _Steps, at_steps, i0: int, i1: int, t_window: fl
                     (1 if _step_of(a, i0) >= 0 else -1) / microstepping)
 
 
-def measure(windows: list[MoveWindow], plant, ref: Reference, params, margins,
-            t_run_end: float) -> MotorRun:
+def measure(windows: list[MoveWindow], plant, ref: Reference, margins, t_run_end: float) -> MotorRun:
     """The motors of a finished run.  ``plant`` is the run's GantryState (with
-    its ``motor`` record), ``params`` the X and Y AxisParams, ``margins`` per
-    axis the torque-margin function of :func:`sampled_move` (or None)."""
+    its ``motor`` record), ``margins`` per axis the torque-margin function of
+    :func:`sampled_move` (or None)."""
     rec: MotorRecord = plant.motor
     pulses = (AxisPulses.from_log(plant.x.log, ref.home_steps[0]),
               AxisPulses.from_log(plant.y.log, ref.home_steps[1]))

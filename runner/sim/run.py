@@ -282,8 +282,8 @@ def measure(backend_name: str, rows: int, dt: float, record: RunRecord, ref: Ref
         if config is None:
             raise ValueError("measure: a run of the dynamic plant needs its config for the motor models")
         params = motor_params(config)
-        motor = motor_run.measure(windows, plant, ref, params,
-                                  motor_run.margin_functions(config, ref, params), record.sim_time_s)
+        motor = motor_run.measure(windows, plant, ref, motor_run.margin_functions(config, ref, params),
+                                  record.sim_time_s)
     return SimResult(backend_name, rows, dt, record, moves, totals(moves, ref),
                      record.recorder.faults(), dict(plant.log.fault_times), plant, trace_path, motor)
 
