@@ -63,6 +63,19 @@ def test_c_twin_equals_the_python_dynamic_plant(params, motors, case):
     run_both(params, motors, faults, scans[:120], dt)
 
 
+@settings(max_examples=60, deadline=None)
+@given(scenarios())
+def test_the_kinematic_c_twin_counts_its_ideal_encoder_as_python_does(params, case):
+    """The kinematic plant's ideal encoders (4000 and 1000 counts a
+    revolution here) in C and in Python, on the same random sequences."""
+    scans, faults, dt = case
+    py, c = Gantry(params, faults), csim.CGantry(params, faults)
+    for k, outputs in enumerate(scans):
+        a, b = py.apply(outputs, k * dt, dt), c.apply(outputs, k * dt, dt)
+        assert same(a, b), f"scan {k}: {a} != {b}"
+    assert py.state() == c.state()
+
+
 def test_a_train_the_rotor_follows_and_the_encoder_counts(params, motors):
     """A start at the start-stop rate, a queued faster section, five pulses
     the drive never gets: the rotor ends where the pulses it took leave it,

@@ -201,6 +201,9 @@ def test_the_start_settles_at_the_first_period_from_which_the_rotor_keeps_pace(k
     pos = [step * (i - (wobble * (k - i) if i < k else 0.0)) for i in range(n + 1)]
     assert pulse_settle_s(times, pos, step, 0.0) == pytest.approx(times[k])
     assert pulse_settle_s(times, pos[:-1] + [pos[-1] + 0.5 * step], step, 0.0) is None
+    # over two pulses' windows (5 % of two steps) the last one off pace ends at pulse k + 1
+    if n > k + 1 and wobble > 0.1:
+        assert pulse_settle_s(times, pos, step, 0.0, pulses=2) == pytest.approx(times[k])
 
 
 def test_whole_cycles_are_multiples_of_four():
