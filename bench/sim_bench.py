@@ -295,7 +295,7 @@ def separate_vs_linked(build: Path, runs: int = 2 * RUNS + 1) -> dict[str, list[
 
     from codegen.config import load_config
     from runner import PLC_DIR, csim
-    from runner.backends.base import select_backend
+    from runner.backends import select_backend
     from runner.backends.matiec import build as cbuild
     from runner.backends.matiec.backend import NativeScan
     from runner.backends.matiec.toolchain import find_matiec
