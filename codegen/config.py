@@ -39,6 +39,11 @@ CAN_INTERFACES = ("canalystii", "cantact", "etas", "gs_usb", "iscan", "ixxat", "
                   "neovi", "nican", "nixnet", "pcan", "robotell", "seeedstudio", "serial", "slcan",
                   "socketcan", "socketcand", "systec", "udp_multicast", "usb2can", "vector", "virtual")
 
+#: The simulated plants (``simulation.plant``, ``pickarm simulate --plant``):
+#: the kinematic gantry (a step per pulse) or the dynamic one (a stepper-motor
+#: model per axis).  runner.plant.plants.PLANTS maps each to its class.
+PLANTS = ("kinematic", "dynamic")
+
 #: The axes that have a ``[load.<axis>]`` section.
 LOAD_AXES = ("x", "y")
 
@@ -217,6 +222,7 @@ class Simulation:
     seed: int = _key(0, 2**63 - 1)
     tray_advance_time_s: float = _key(0.0, 60.0, "s")
     motor_time_step_s: float = _key(1e-7, 1e-4, "s")
+    plant: str = _choice(PLANTS)
 
 
 @dataclass(frozen=True)

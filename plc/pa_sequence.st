@@ -141,6 +141,8 @@ VAR_INPUT
     RowsRequest   : INT;     (* rows to run, 1..Params.Rows; 0 = a full tray *)
     TrayTimeoutUs : UDINT := 5000000;  (* longest tray advance before a fault *)
     LinkFault     : WORD;    (* a link supervision's fault now present (PA_HostLink.Cause), 0 = none *)
+    XEncoder      : DINT;    (* encoder counts since power-up, for the axes' following error *)
+    YEncoder      : DINT;
     (* Kept between calls: give it once, before the first Execute edge (an
        FB's inputs hold their last value), not every scan. *)
     Tables        : PA_CYCLE_TABLES;
@@ -165,6 +167,8 @@ VAR_OUTPUT
     StepNo         : INT;          (* number of the sequence step, see plc/README.md *)
     XPos           : DINT;         (* X pulses from home, from every pulse the axis blocks played *)
     YPos           : DINT;         (* Y pulses from home (negative: down into the tray) *)
+    XFollowing     : DINT;         (* X following error, pulses, 0 without an encoder (PA_AxisPto) *)
+    YFollowing     : DINT;
 END_VAR
 VAR CONSTANT
     ERR_ESTOP   : WORD := 16#1001;
@@ -416,8 +420,13 @@ IF MotionExec AND NOT MotionExecWas THEN
 END_IF;
 Motion(Execute := MotionExec, Reverse := SelMove = MOVE_ARC1_BACK OR SelMove = MOVE_ARC2_BACK,
        Abort := Error OR NewFault <> 16#0000, Reset := Reset, ScanUs := Params.ScanUs,
-       XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus);
+       XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus,
+       XEncoder := XEncoder, YEncoder := YEncoder, PulsesPerRev := Params.PulsesPerRev,
+       XEncoderCounts := Params.XEncoderCounts, YEncoderCounts := Params.YEncoderCounts,
+       FollowWindow := Params.FollowWindow);
 MotionExecWas := MotionExec;
+XFollowing := Motion.XFollowing;
+YFollowing := Motion.YFollowing;
 (* the absolute position: every pulse played, also those of an aborted move *)
 XPos := XBase + Motion.XPlayed;
 YPos := YBase + Motion.YPlayed;

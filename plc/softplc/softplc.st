@@ -39,6 +39,8 @@ VAR
     YDriveActual    AT %ID21 : DINT;
     XDriveFollowing AT %ID22 : DINT;    (* X drive's following error actual 0x60F4, pulses *)
     YDriveFollowing AT %ID23 : DINT;
+    XEncoder    AT %ID4 : DINT;     (* X encoder counts since power-up (0 without an encoder) *)
+    YEncoder    AT %ID5 : DINT;     (* Y encoder counts since power-up *)
 END_VAR
 VAR
     XEnable     AT %QX0.0 : BOOL;
@@ -122,7 +124,8 @@ Link(Execute := TRUE, Reset := Reset, LocalStart := Start, LocalStop := Stop,
 Seq(Execute := Link.StartCmd, Stop := Link.StopCmd, Reset := Link.ResetCmd,
     EStopOk := EStopOk, XLimitOk := XLimitOk, YLimitOk := YLimitOk, TrayDone := TrayDone,
     XPtoStatus := XPtoStatus, YPtoStatus := YPtoStatus,
-    RowsRequest := Link.RowsCmd, LinkFault := Link.Cause, Params := Params);
+    RowsRequest := Link.RowsCmd, LinkFault := Link.Cause,
+    XEncoder := XEncoder, YEncoder := YEncoder, Params := Params);
 
 (* The located outputs are elementary: the registers' members one by one. *)
 XEnable := Seq.XPto.Enable;
@@ -161,13 +164,27 @@ LinkCmdLost := Link.CmdLost;
 LinkCmdDuplicates := Link.CmdDuplicates;
 StatusXPos := Seq.XPos;
 StatusYPos := Seq.YPos;
-DiagXFollowing := XDriveFollowing;
-DiagYFollowing := YDriveFollowing;
-(* steps lost: what the PLC played against where the drive is, once the axis stands *)
-IF Drives402 AND NOT XRunning THEN
-    DiagXStepsLost := Seq.XPos - XDriveActual;
-END_IF;
-IF Drives402 AND NOT YRunning THEN
-    DiagYStepsLost := Seq.YPos - YDriveActual;
+(* The axes' diagnostics: from the CiA 402 drives, or else from the encoders
+   the PLC supervises (0 without an encoder).  Steps lost: what the PLC played
+   against where the axis is, taken once the axis stands; with encoders, since
+   the last Reset accepted the encoder's position. *)
+IF Drives402 THEN
+    DiagXFollowing := XDriveFollowing;
+    DiagYFollowing := YDriveFollowing;
+    IF NOT XRunning THEN
+        DiagXStepsLost := Seq.XPos - XDriveActual;
+    END_IF;
+    IF NOT YRunning THEN
+        DiagYStepsLost := Seq.YPos - YDriveActual;
+    END_IF;
+ELSE
+    DiagXFollowing := Seq.XFollowing;
+    DiagYFollowing := Seq.YFollowing;
+    IF NOT XRunning THEN
+        DiagXStepsLost := Seq.XFollowing;
+    END_IF;
+    IF NOT YRunning THEN
+        DiagYStepsLost := Seq.YFollowing;
+    END_IF;
 END_IF;
 END_PROGRAM

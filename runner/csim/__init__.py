@@ -49,7 +49,16 @@ from runner import cache as caches
 from runner.cc import ToolMemo, cc_identity, file_digest, find_cc
 from runner.plant.base import Plant, Value
 from runner.plant.faults import FAULT_KINDS, Fault, fault_label
-from runner.plant.records import AxisState, GantryLog, GantryParams, GantryState, PulseTrainLog
+from runner.plant.records import (
+    ROTOR_COLUMNS,
+    AxisState,
+    GantryLog,
+    GantryParams,
+    GantryState,
+    MotorRecord,
+    PulseTrainLog,
+    RotorTrace,
+)
 from runner.signals import (
     AXES,
     LOOP_INPUTS,
@@ -64,8 +73,8 @@ from runner.signals import (
 
 CSIM_DIR = Path(__file__).resolve().parent
 #: The C sources of the library, and the headers they include (both in the key).
-SOURCE_FILES = ("plant.c", "loop.c", "pathdev.c")
-HEADER_FILES = ("plant.h", "loop.h", "pathdev.h")
+SOURCE_FILES = ("stepper.c", "plant.c", "loop.c", "pathdev.c")
+HEADER_FILES = ("stepper.h", "plant.h", "loop.h", "pathdev.h")
 
 #: gcc flags: -O3 without -ffast-math keeps IEEE semantics; -ffp-contract=off
 #: keeps one IEEE operation per C operator (no fused multiply-add), so the C
@@ -87,6 +96,37 @@ RUN_CHUNK, RUN_DONE, RUN_FAULT, RUN_STOPPED, RUN_ERROR = 0, 1, 2, 3, -1
 
 
 # ---------------------------------------------------------------- struct mirrors
+
+#: The double members of pa_stepper_params, each the AxisParams field of that name.
+STEPPER_DOUBLES = ("resistance_ohm", "inductance_h", "km_n_m_per_a", "detent_n_m", "supply_v", "current_a",
+                   "current_tau_s", "band_a", "inertia_kg_m2", "viscous_n_m_s", "coulomb_n_m",
+                   "gravity_n_m", "efficiency", "time_step_s")
+
+
+class StepperParams(ctypes.Structure):
+    """stepper.h pa_stepper_params: runner.plant.stepper.AxisParams."""
+    _fields_ = [(name, ctypes.c_double) for name in STEPPER_DOUBLES] + [
+        ("rotor_teeth", ctypes.c_int32), ("microstepping", ctypes.c_int32),
+        ("chopper", ctypes.c_int32), ("track_energy", ctypes.c_int32)]
+
+
+class StepperState(ctypes.Structure):
+    """stepper.h pa_stepper_state: runner.plant.stepper.AxisState."""
+    _fields_ = [("t", ctypes.c_double), ("theta", ctypes.c_double), ("omega", ctypes.c_double),
+                ("i_a", ctypes.c_double), ("i_b", ctypes.c_double), ("energy_in_j", ctypes.c_double),
+                ("n", ctypes.c_int64), ("sw_a", ctypes.c_int32), ("sw_b", ctypes.c_int32)]
+
+
+class StepperStats(ctypes.Structure):
+    """stepper.h pa_stepper_stats: runner.plant.stepper.ScanStats."""
+    _fields_ = [("steps", ctypes.c_int64), ("lag_sum", ctypes.c_double), ("lag_peak", ctypes.c_double),
+                ("pos_max", ctypes.c_double), ("pos_min", ctypes.c_double)]
+
+
+class StepEvent(ctypes.Structure):
+    """stepper.h pa_step_event: one (time, step) of StepperAxis.advance."""
+    _fields_ = [("t", ctypes.c_double), ("step", ctypes.c_int64)]
+
 
 class Burst(ctypes.Structure):
     """plant.h pa_burst: one PulseTrainLog burst."""
@@ -118,14 +158,22 @@ class CGantryParams(ctypes.Structure):
     """plant.h pa_gantry_params."""
     _fields_ = [("x_limits", ctypes.c_double * 2), ("y_limits", ctypes.c_double * 2),
                 ("tray_advance_time_s", ctypes.c_double), ("max_pulse_hz", ctypes.c_double),
-                ("home", ctypes.c_int64 * 2)]
+                ("home", ctypes.c_int64 * 2), ("pulses_per_rev", ctypes.c_int64),
+                ("encoder_counts", ctypes.c_int64 * 2), ("dynamic", ctypes.c_int32),
+                ("reserved", ctypes.c_int32), ("motor", StepperParams * 2)]
+
+
+class MotorSample(ctypes.Structure):
+    """plant.h pa_motor_sample: one interval of records.MotorRecord."""
+    _fields_ = [("t", ctypes.c_double), ("axis", (ctypes.c_double * len(ROTOR_COLUMNS)) * 2)]
 
 
 class PlantInputs(ctypes.Structure):
     """plant.h pa_plant_inputs, in PLANT_INPUTS order."""
     _fields_ = [("estop_ok", ctypes.c_int), ("x_limit_ok", ctypes.c_int), ("y_limit_ok", ctypes.c_int),
                 ("tray_done", ctypes.c_int), ("x_running", ctypes.c_int), ("y_running", ctypes.c_int),
-                ("x_count", ctypes.c_int64), ("y_count", ctypes.c_int64)]
+                ("x_count", ctypes.c_int64), ("y_count", ctypes.c_int64),
+                ("x_encoder", ctypes.c_int64), ("y_encoder", ctypes.c_int64)]
 
 
 class CAxisState(ctypes.Structure):
@@ -177,11 +225,13 @@ EVENT = struct.Struct("=dq")
 TIME = struct.Struct("=d")
 CHANGE = struct.Struct(f"=d{len(RECORDER_KEYS)}i4x")
 
-MIRRORS = {"pa_burst": Burst, "pa_event": Event, "pa_registers": Registers, "pa_fault": CFault,
-            "pa_gantry_params": CGantryParams, "pa_plant_inputs": PlantInputs,
-            "pa_axis_state": CAxisState, "pa_gantry_state": CGantryState,
-            "pa_loop_params": LoopParams, "pa_change": Change, "pa_span": Span,
-            "pa_polyline": Polyline}
+MIRRORS = {"pa_stepper_params": StepperParams, "pa_stepper_state": StepperState,
+           "pa_stepper_stats": StepperStats, "pa_step_event": StepEvent,
+           "pa_burst": Burst, "pa_event": Event, "pa_registers": Registers, "pa_fault": CFault,
+           "pa_gantry_params": CGantryParams, "pa_plant_inputs": PlantInputs,
+           "pa_axis_state": CAxisState, "pa_gantry_state": CGantryState,
+           "pa_loop_params": LoopParams, "pa_change": Change, "pa_span": Span,
+           "pa_polyline": Polyline, "pa_motor_sample": MotorSample}
 
 #: The C enumerations' names (NULL-terminated string arrays in the library)
 #: and the Python definitions they must equal.
@@ -196,6 +246,16 @@ NAME_TABLES = {
 
 _P = ctypes.c_void_p
 _DECLARATIONS = {
+    # stepper.h
+    "pa_stepper_new": (_P, [ctypes.POINTER(StepperParams), ctypes.c_int64]),
+    "pa_stepper_delete": (None, [_P]),
+    "pa_stepper_advance": (None, [_P, ctypes.c_double, _P, ctypes.c_size_t, _P]),
+    "pa_stepper_set_load": (None, [_P, ctypes.c_double]),
+    "pa_stepper_state_of": (None, [_P, ctypes.POINTER(StepperState)]),
+    "pa_stepper_take_stats": (None, [_P, ctypes.POINTER(StepperStats)]),
+    "pa_stepper_substeps": (ctypes.c_int64, [_P]),
+    "pa_stepper_position": (ctypes.c_double, [_P]),
+    "pa_stepper_command": (ctypes.c_double, [_P]),
     # plant.h
     "pa_gantry_new": (_P, [ctypes.POINTER(CGantryParams), ctypes.POINTER(CFault), ctypes.c_int]),
     "pa_gantry_delete": (None, [_P]),
@@ -212,6 +272,9 @@ _DECLARATIONS = {
     "pa_gantry_tray_advances": (_P, [_P]),
     "pa_gantry_limit_open": (_P, [_P]),
     "pa_gantry_fault_time": (ctypes.c_int, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_double)]),
+    "pa_gantry_motor_samples": (_P, [_P, ctypes.POINTER(ctypes.c_size_t)]),
+    "pa_gantry_rotor_pulses": (ctypes.c_double, [_P, ctypes.c_int]),
+    "pa_gantry_at_steps": (_P, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_size_t)]),
     # loop.h
     "pa_loop_new": (_P, [ctypes.POINTER(LoopParams), _P, _P, _P, _P, ctypes.POINTER(ctypes.c_long),
                          ctypes.POINTER(ctypes.c_long)]),
@@ -352,6 +415,92 @@ def _array(address: int | None, count: int, layout: struct.Struct) -> list[tuple
     return list(layout.iter_unpack(ctypes.string_at(address, count * layout.size)))
 
 
+# ---------------------------------------------------------------- the C stepper
+
+def stepper_params(p) -> StepperParams:
+    """The C record of a :class:`runner.plant.stepper.AxisParams`."""
+    from codegen.config import CHOPPERS
+    c = StepperParams()
+    for name in STEPPER_DOUBLES:
+        setattr(c, name, getattr(p, name))
+    c.rotor_teeth, c.microstepping = p.rotor_teeth, p.microstepping
+    c.chopper = CHOPPERS.index(p.chopper)
+    return c
+
+
+class CStepper:
+    """The C twin of :class:`runner.plant.stepper.StepperAxis` (``stepper.c``),
+    always with its scan statistics: an opaque ``pa_stepper *``, freed by
+    :meth:`close` or when the object goes.  ``advance``, ``state``,
+    ``take_stats`` and the positions answer as the Python axis does, for the
+    tests and for runs that want the model without a plant."""
+
+    def __init__(self, params, start_microsteps: int = 0, *, track_energy: bool = False,
+                 at_steps=None, lib: ctypes.CDLL | None = None) -> None:
+        lib = lib if lib is not None else get_lib()
+        c = stepper_params(params)
+        c.track_energy = bool(track_energy)
+        handle = lib.pa_stepper_new(ctypes.byref(c), int(start_microsteps))
+        if not handle:
+            raise ValueError("pa_stepper_new refused the parameters")
+        self.p = params
+        self._lib = lib
+        self._handle = handle
+        self._close = weakref.finalize(self, lib.pa_stepper_delete, handle)
+        self._load = 0.0
+        #: StepperAxis.at_steps: the rotor's position at every step event, when given
+        self.at_steps = at_steps
+
+    def close(self) -> None:
+        self._close()
+
+    def advance(self, t1: float, events=()) -> None:
+        """Integrate to ``t1`` applying ``events``, ``(time, +1 | -1)`` in time order."""
+        n = len(events)
+        array = (StepEvent * max(1, n))(*events) if n else None
+        at = (ctypes.c_double * n)() if n and self.at_steps is not None else None
+        self._lib.pa_stepper_advance(self._handle, t1, array, n, at)
+        if at is not None:
+            self.at_steps.extend(at)
+
+    @property
+    def load_torque_n_m(self) -> float:
+        return self._load
+
+    @load_torque_n_m.setter
+    def load_torque_n_m(self, value: float) -> None:
+        self._load = float(value)
+        self._lib.pa_stepper_set_load(self._handle, self._load)
+
+    @property
+    def state(self):
+        """The state now, as a :class:`runner.plant.stepper.AxisState`."""
+        from runner.plant.stepper import AxisState
+        s = StepperState()
+        self._lib.pa_stepper_state_of(self._handle, ctypes.byref(s))
+        return AxisState(s.t, s.theta, s.omega, s.i_a, s.i_b, s.n, s.sw_a, s.sw_b, s.energy_in_j)
+
+    def take_stats(self):
+        """:meth:`runner.plant.stepper.StepperAxis.take_stats`."""
+        from runner.plant.stepper import ScanStats
+        st = StepperStats()
+        self._lib.pa_stepper_take_stats(self._handle, ctypes.byref(st))
+        return ScanStats(st.steps, st.lag_sum, st.lag_peak, st.pos_max, st.pos_min)
+
+    @property
+    def substeps(self) -> int:
+        return self._lib.pa_stepper_substeps(self._handle)
+
+    def position_full_steps(self) -> float:
+        return self._lib.pa_stepper_position(self._handle)
+
+    def command_full_steps(self) -> float:
+        return self._lib.pa_stepper_command(self._handle)
+
+    def lag_full_steps(self) -> float:
+        return self.command_full_steps() - self.position_full_steps()
+
+
 # ---------------------------------------------------------------- the C gantry
 
 _X_REGISTERS = itemgetter(*names(axis_registers("x")))
@@ -367,7 +516,9 @@ def _set_registers(r: Registers, values: tuple) -> None:
 
 
 class CGantry(Plant):
-    """The C twin of :class:`runner.plant.gantry.Gantry` (``plant.c``).
+    """The C twin of :class:`runner.plant.gantry.Gantry` (``plant.c``), and
+    with ``motors`` (X's and Y's :class:`runner.plant.stepper.AxisParams`) of
+    :class:`runner.plant.dynamic.DynamicGantry` (plant.c's dynamic mode).
 
     Holds an opaque ``pa_gantry *`` (:attr:`handle`), created here and freed
     by :meth:`close` or when the object goes; every state it reports is asked
@@ -378,9 +529,10 @@ class CGantry(Plant):
     loaded library (:func:`load_library`), :func:`get_lib` by default."""
 
     def __init__(self, params: GantryParams, faults: tuple[Fault, ...] = (),
-                 lib: ctypes.CDLL | None = None) -> None:
+                 lib: ctypes.CDLL | None = None, motors: tuple | None = None) -> None:
         self.params = params
         self.faults = tuple(faults)
+        self.motor_params = tuple(motors) if motors is not None else None
         if len(self.faults) > MAX_FAULTS:
             raise ValueError(f"the C gantry takes at most {MAX_FAULTS} faults")
         lib = lib if lib is not None else get_lib()
@@ -404,9 +556,14 @@ class CGantry(Plant):
         c.tray_advance_time_s = params.tray_advance_time_s
         c.max_pulse_hz = float(params.max_pulse_hz)
         c.home[0], c.home[1] = params.home_steps()
+        c.pulses_per_rev = params.pulses_per_rev
+        c.encoder_counts[0], c.encoder_counts[1] = params.encoder_counts
+        if motors is not None:
+            c.dynamic = True
+            c.motor[0], c.motor[1] = (stepper_params(p) for p in motors)
         handle = lib.pa_gantry_new(ctypes.byref(c), array, len(pending))
         if not handle:
-            raise MemoryError("pa_gantry_new refused the gantry")
+            raise MemoryError("pa_gantry_new refused the gantry (or its motors)")
         self._lib = lib
         self._handle: int | None = handle
         self._close = weakref.finalize(self, lib.pa_gantry_delete, handle)
@@ -435,7 +592,7 @@ class CGantry(Plant):
         i = self._in
         return dict(zip(_INPUT_NAMES, (bool(i.estop_ok), bool(i.x_limit_ok), bool(i.y_limit_ok),
                                        bool(i.tray_done), bool(i.x_running), bool(i.y_running),
-                                       i.x_count, i.y_count)))
+                                       i.x_count, i.y_count, i.x_encoder, i.y_encoder)))
 
     def initial_inputs(self) -> dict[str, Value]:
         self._lib.pa_gantry_inputs(self.handle, 0.0, ctypes.byref(self._in))
@@ -451,8 +608,31 @@ class CGantry(Plant):
 
     def position_m(self) -> tuple[float, float]:
         s = self.params.steps_per_m
+        if self.motor_params is not None:
+            return tuple(self._lib.pa_gantry_rotor_pulses(self.handle, i) / s for i in range(len(AXES)))
         x, y = (self._axis_record(i) for i in range(len(AXES)))
         return x.position / s, y.position / s
+
+    def _motor_record(self) -> MotorRecord | None:
+        """The dynamic plant's samples, asked of C in one block."""
+        if self.motor_params is None:
+            return None
+        from array import array
+        n = ctypes.c_size_t()
+        address = self._lib.pa_gantry_motor_samples(self.handle, ctypes.byref(n))
+        flat = array("d")
+        if n.value:
+            flat.frombytes(ctypes.string_at(address, n.value * ctypes.sizeof(MotorSample)))
+        width = 1 + 2 * len(ROTOR_COLUMNS)
+        traces = []
+        for a in range(2):
+            at = array("d")
+            address = self._lib.pa_gantry_at_steps(self.handle, a, ctypes.byref(n))
+            if n.value:
+                at.frombytes(ctypes.string_at(address, n.value * at.itemsize))
+            traces.append(RotorTrace(*(flat[1 + a * len(ROTOR_COLUMNS) + k::width]
+                                       for k in range(len(ROTOR_COLUMNS))), at))
+        return MotorRecord(self.motor_params[0].microstepping, flat[0::width], *traces)
 
     # -- the state --------------------------------------------------------
     def _axis_record(self, axis: int) -> CAxisState:
@@ -487,7 +667,7 @@ class CGantry(Plant):
                         [t for (t,) in _array(lib.pa_gantry_tray_advances(h), g.n_tray_advances, TIME)],
                         [(t, AXES[v]) for t, v in _array(lib.pa_gantry_limit_open(h), g.n_limit_open, EVENT)])
         return GantryState(self.params, self.faults, self._axis_state(0), self._axis_state(1), log,
-                           bool(g.gripper_closed), g.rows_advanced)
+                           bool(g.gripper_closed), g.rows_advanced, self._motor_record())
 
 
 # ---------------------------------------------------------------- the C scan loop

@@ -5,13 +5,14 @@
 
 #include "loop.h"
 #include "pathdev.h"
+#include "stepper.h"
 
 /* Register order inside one axis block: pa_register_names. */
 enum { R_ENABLE, R_FREQ, R_DIR, R_PRESET, R_NEXT_FREQ, R_NEXT_DIR, R_NEXT_COUNT, R_NEXT_VALID };
 
 const char *const pa_loop_input_names[] = {
     "Start", "Stop", "Reset", "RowsRequest", "EStopOk", "XLimitOk", "YLimitOk", "TrayDone",
-    "XRunning", "YRunning", "XCount", "YCount", NULL};
+    "XRunning", "YRunning", "XCount", "YCount", "XEncoder", "YEncoder", NULL};
 const char *const pa_loop_output_names[] = {
     "XEnable", "XFreq", "XDir", "XPreset", "XNextFreq", "XNextDir", "XNextCount", "XNextValid",
     "YEnable", "YFreq", "YDir", "YPreset", "YNextFreq", "YNextDir", "YNextCount", "YNextValid",
@@ -60,6 +61,7 @@ static inline uint16_t out_word(const pa_loop *L, int i) { uint16_t v; memcpy(&v
 
 static inline void in_bool(pa_loop *L, int i, int v) { *in_at(L, i) = (unsigned char)(v != 0); }
 static inline void in_udint(pa_loop *L, int i, int64_t v) { uint32_t u = (uint32_t)v; memcpy(in_at(L, i), &u, sizeof u); }
+static inline void in_dint(pa_loop *L, int i, int64_t v) { int32_t d = (int32_t)(uint32_t)v; memcpy(in_at(L, i), &d, sizeof d); }
 static inline void in_int(pa_loop *L, int i, int v) { int16_t s = (int16_t)v; memcpy(in_at(L, i), &s, sizeof s); }
 
 static void read_registers(const pa_loop *L, int base, pa_registers *r) {
@@ -82,6 +84,8 @@ static void write_plant_inputs(pa_loop *L, const pa_plant_inputs *in) {
     in_bool(L, I_YRUNNING, in->y_running);
     in_udint(L, I_XCOUNT, in->x_count);
     in_udint(L, I_YCOUNT, in->y_count);
+    in_dint(L, I_XENCODER, in->x_encoder);
+    in_dint(L, I_YENCODER, in->y_encoder);
 }
 
 /* Recorder.record */
@@ -204,7 +208,10 @@ PA_API size_t pa_sizeof(const char *type) {
         {"pa_gantry_params", sizeof(pa_gantry_params)}, {"pa_plant_inputs", sizeof(pa_plant_inputs)},
         {"pa_axis_state", sizeof(pa_axis_state)}, {"pa_gantry_state", sizeof(pa_gantry_state)},
         {"pa_loop_params", sizeof(pa_loop_params)}, {"pa_change", sizeof(pa_change)},
-        {"pa_span", sizeof(pa_span)}, {"pa_polyline", sizeof(pa_polyline)}};
+        {"pa_span", sizeof(pa_span)}, {"pa_polyline", sizeof(pa_polyline)},
+        {"pa_stepper_params", sizeof(pa_stepper_params)},
+        {"pa_stepper_state", sizeof(pa_stepper_state)}, {"pa_stepper_stats", sizeof(pa_stepper_stats)},
+        {"pa_step_event", sizeof(pa_step_event)}, {"pa_motor_sample", sizeof(pa_motor_sample)}};
     for (size_t i = 0; i < sizeof sizes / sizeof sizes[0]; i++)
         if (strcmp(sizes[i].name, type) == 0) return sizes[i].size;
     return 0;

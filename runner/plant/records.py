@@ -7,10 +7,12 @@ are the one shape in which the rest of the runner (the metrics,
 gantry after a run, whichever model ran: the Python reference
 (:meth:`runner.plant.gantry.Gantry.state`) and its C twin
 (:meth:`runner.csim.CGantry.state`) give equal records for equal runs.
+The dynamic plant (:mod:`runner.plant.dynamic`) adds a :class:`MotorRecord`.
 """
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field
 
 from runner.plant.faults import Fault, unfired
@@ -56,6 +58,8 @@ class GantryParams:
     x_travel_m: tuple[float, float]
     y_travel_m: tuple[float, float]
     tray_advance_time_s: float
+    pulses_per_rev: int = 200                   # steps per revolution x microstepping
+    encoder_counts: tuple[int, int] = (0, 0)    # per revolution, X and Y; 0 = no encoder
 
     @classmethod
     def from_config(cls, config) -> "GantryParams":
@@ -70,7 +74,20 @@ class GantryParams:
                    home_m=(0.0, float(g.tray_mouth_height_m)),
                    x_travel_m=(-LIMIT_MARGIN_M, x_hi + LIMIT_MARGIN_M),
                    y_travel_m=(-LIMIT_MARGIN_M, y_hi + LIMIT_MARGIN_M),
-                   tray_advance_time_s=float(config.simulation.tray_advance_time_s))
+                   tray_advance_time_s=float(config.simulation.tray_advance_time_s),
+                   pulses_per_rev=d.steps_per_rev * d.microstepping,
+                   encoder_counts=(config.load.x.encoder_counts_per_rev,
+                                   config.load.y.encoder_counts_per_rev))
+
+    def encoder_count(self, axis: int, pulses: int) -> int:
+        """The ideal encoder of ``axis`` (0 = X, 1 = Y) after ``pulses`` steps
+        from power-up: ``pulses x counts / pulses_per_rev`` rounded half up (the
+        power-up position sits mid-count, so the count changes half a count
+        either side of it), in integers; 0 without an encoder."""
+        cpr = self.encoder_counts[axis]
+        if not cpr:
+            return 0
+        return (2 * pulses * cpr + self.pulses_per_rev) // (2 * self.pulses_per_rev)
 
     def home_steps(self) -> tuple[int, int]:
         return (round(self.home_m[0] * self.steps_per_m), round(self.home_m[1] * self.steps_per_m))
@@ -107,9 +124,46 @@ class AxisState:
     log: PulseTrainLog | None     # None when the plant was built without pulse logs
 
 
+#: The columns of a :class:`RotorTrace`, in the order the C plant stores them.
+ROTOR_COLUMNS = ("pos", "cmd", "lag_mean", "lag_peak", "pos_max", "pos_min")
+
+
+@dataclass
+class RotorTrace:
+    """One axis of the dynamic plant, one sample per plant interval (scan), in
+    full steps: at the interval's end the rotor's position (``pos``) and the
+    drive's command (``cmd``); over the interval's integration steps the mean
+    lag (command - position), the largest |lag| and the position's extremes.
+    A few numbers per scan instead of a sample per integration step (100 per
+    scan at the default 10 us): the metrics still see every step's extremes,
+    and a mean that is a time average.  ``at_steps`` is not per scan: the
+    rotor's position at each step event the drive took (the pulse log's
+    pulses but the lost ones, in order), for speeds over one step period."""
+
+    pos: array = field(default_factory=lambda: array("d"))
+    cmd: array = field(default_factory=lambda: array("d"))
+    lag_mean: array = field(default_factory=lambda: array("d"))
+    lag_peak: array = field(default_factory=lambda: array("d"))
+    pos_max: array = field(default_factory=lambda: array("d"))
+    pos_min: array = field(default_factory=lambda: array("d"))
+    at_steps: array = field(default_factory=lambda: array("d"))
+
+
+@dataclass
+class MotorRecord:
+    """What the dynamic plant's motors did: ``t`` the end of each plant
+    interval, and per axis a :class:`RotorTrace` with one sample per interval.
+    ``microstepping`` converts full steps to pulses."""
+
+    microstepping: int
+    t: array = field(default_factory=lambda: array("d"))
+    x: RotorTrace = field(default_factory=RotorTrace)
+    y: RotorTrace = field(default_factory=RotorTrace)
+
+
 @dataclass
 class GantryState:
-    """The gantry after a run."""
+    """The gantry after a run; ``motor`` only from the dynamic plant."""
 
     params: GantryParams
     faults: tuple[Fault, ...]     # injected, in the order given
@@ -118,6 +172,7 @@ class GantryState:
     log: GantryLog
     gripper_closed: bool
     rows_advanced: int
+    motor: MotorRecord | None = None
 
     @property
     def unfired_faults(self) -> list[Fault]:

@@ -2,8 +2,10 @@
 
 :func:`simulate` writes the plan's tables, loads the program on a backend,
 runs the operator script through the scan loop (:mod:`runner.sim.loop`, or its
-C twin where it can run) and measures the run against the plan
-(:mod:`runner.sim.metrics`).
+C twin where it can run) against the plant ``simulation.plant`` names
+(:mod:`runner.plant.plants`) and measures the run against the plan
+(:mod:`runner.sim.metrics`, and on the dynamic plant its motors,
+:mod:`runner.sim.motor_run`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from runner.backends.base import PlcBackend, program_sources
 from runner.backends.iomap import read_iomap
 from runner.plant.base import Plant
 from runner.plant.faults import Fault
-from runner.plant.gantry import Gantry
+from runner.plant.plants import make_plant
 from runner.plant.records import GantryParams, GantryState
 from runner.signals import check_required
 from runner.sim import c_loop
@@ -45,6 +47,7 @@ from runner.sim.metrics import (
 from runner.sim.sim_plan import SimPlan, sim_plan_for
 
 if TYPE_CHECKING:       # the CSV writer loads only for a run with a trace
+    from runner.sim.motor_run import MotorRun
     from runner.sim.trace import TraceWriter
 
 BUILD_DIR = ROOT / "build"
@@ -81,13 +84,18 @@ def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, 
               cap_s: float, trace: TraceWriter | None = None, progress=None, link=None) -> RunRecord:
     """Run the scans with the loop asked for (:data:`LOOPS`); both loops give
     the same record.  A trace is written by the Python loop only.  ``link``:
-    the PLC's CAN link (:class:`runner.can.link.CanLink`), run by either loop."""
+    the PLC's CAN link (:class:`runner.can.link.CanLink`), run by either loop.
+    Where the Python loop runs the dynamic plant under ``auto``, it drives the
+    plant's C twin (the Python model runs at about real time); ``python`` runs
+    the references of both."""
     check_loop(loop, backend, trace is not None)
     record = None
     if loop != "python" and trace is None:
         record = c_loop.try_run(backend, plant, operator, scan_time_s, cap_s, progress,
                                 required=loop == "c", link=link)
     if record is None:
+        if loop == "auto":
+            plant = c_loop.dynamic_twin(plant) or plant
         record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress, link)
     return record
 
@@ -191,30 +199,40 @@ class SimResult:
     gantry: GantryState                     # the plant at the end of the run
     trace: Path | None = None
     can: dict | None = None                 # what the CAN link did (runner.can.link.CanLink.summary)
+    motor: MotorRun | None = None           # the dynamic plant's motors, per move (motor_run)
 
     @property
     def faulted(self) -> bool:
-        return bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped", "replayed")
+        """A fault occurred, the run did not finish, or a move lost steps."""
+        return (bool(self.plc_faults) or self.record.stop_reason not in ("done", "stopped", "replayed")
+                or (self.motor is not None and self.motor.lost_steps))
 
     @property
     def real_time_factor(self) -> float:
         return self.record.sim_time_s / self.record.wall_s if self.record.wall_s > 0 else math.inf
 
 
-def make_plant(config, options: SimOptions, dt: float, link=None) -> Plant:
-    """The plant of a run: the kinematic gantry with the run's faults, its
-    axes behind CiA 402 drives when ``options.drive`` says so (:data:`DRIVES`)."""
+def check_drive(drive: str) -> None:
+    if drive not in DRIVES:
+        raise PickarmError(f"unknown drive {drive!r} (choose from {', '.join(DRIVES)})")
+
+
+def drive_plant(plant: Plant, config, options: SimOptions, dt: float, link=None) -> Plant:
+    """``plant`` with its axes behind the drives ``options.drive`` names
+    (:data:`DRIVES`): itself for pulse trains, else wrapped.  A wrapped dynamic
+    plant runs in the Python loop, so under ``--loop auto`` the wrapper gets
+    its C twin."""
     import importlib
 
-    if options.drive not in DRIVES:
-        raise PickarmError(f"unknown drive {options.drive!r} (choose from {', '.join(DRIVES)})")
-    params = GantryParams.from_config(config)
-    plant = Gantry(params, options.faults)
+    check_drive(options.drive)
     wrapper = DRIVES[options.drive]
     if wrapper is None:
         return plant
+    if options.loop == "auto":
+        plant = c_loop.dynamic_twin(plant) or plant
     cls = getattr(importlib.import_module(wrapper[0]), wrapper[1])
-    return cls(plant, params, config, dt, injector=link.injector if link is not None else None,
+    return cls(plant, GantryParams.from_config(config), config, dt,
+               injector=link.injector if link is not None else None,
                log=link.log if link is not None else None)
 
 
@@ -294,6 +312,8 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     plc_dir = Path(options.plc_dir)
     iomap = read_iomap(plc_dir / "softplc" / "softplc.st")
     check_required(iomap)
+    check_drive(options.drive)
+    power_up = make_plant(config, options.faults)  # a motor that cannot be modelled fails here
     if backend is None:
         backend = select_backend(options.backend)
     link = None
@@ -312,7 +332,7 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
                                 [s.name for s in iomap.outputs])
         check_loop(options.loop, backend, trace is not None)
         backend.load(prepare_program(sim_plan, plc_dir, options.build_dir), dt)
-        plant = make_plant(config, options, dt, link)
+        plant = drive_plant(power_up, config, options, dt, link)
         if link is not None and options.can.host != "script":
             from runner.can.link import BusOperator
             operator = BusOperator(rows, start_s=None)
@@ -345,18 +365,21 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     elif hasattr(plant, "summary"):
         can = {"drives": plant.summary()}
     result = measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
-                     csim.path_kernel(), csim.blended_kernel())
+                     csim.path_kernel(), csim.blended_kernel(), config=config)
     result.can = can
     return result
 
 
 def measure(backend_name: str, rows: int, dt: float, record: RunRecord, ref: Reference,
-            trace_path: Path | None = None, path_kernel=None, blended_kernel=None) -> SimResult:
+            trace_path: Path | None = None, path_kernel=None, blended_kernel=None, *,
+            config=None) -> SimResult:
     """Metrics of a finished run from its record and the plant's state in it
     (``path_kernel``, ``blended_kernel``: see :func:`runner.sim.metrics.move_metrics`;
     the C kernels of :func:`runner.csim.path_kernel` and
     :func:`runner.csim.blended_kernel` give the references' doubles in a few
-    milliseconds for a full tray, where the references take tens or hundreds)."""
+    milliseconds for a full tray, where the references take tens or hundreds).
+    A run of the dynamic plant also gets its motors measured, with the motor
+    models of ``config``."""
     plant = record.plant
     windows = record.recorder.windows(record.sim_time_s)
     moves = move_metrics(windows, plant.x.log, plant.y.log, ref, record.sim_time_s, path_kernel,
@@ -367,8 +390,18 @@ def measure(backend_name: str, rows: int, dt: float, record: RunRecord, ref: Ref
         y = AxisPulses.from_log(plant.y.log, ref.home_steps[1])
         result_totals.blended = blended_totals(moves, record.recorder.changes, y, ref,
                                                record.sim_time_s, names(RECORDER_KEYS))
+    motor = None
+    if plant.motor is not None:
+        from runner.plant.dynamic import motor_params
+        from runner.sim import motor_run
+        if config is None:
+            raise ValueError("measure: a run of the dynamic plant needs its config for the motor models")
+        params = motor_params(config)
+        motor = motor_run.measure(windows, plant, ref, motor_run.margin_functions(config, ref, params),
+                                  record.sim_time_s)
     return SimResult(backend_name, rows, dt, record, moves, result_totals,
-                     record.recorder.faults(), dict(plant.log.fault_times), plant, trace_path)
+                     record.recorder.faults(), dict(plant.log.fault_times), plant, trace_path,
+                     motor=motor)
 
 
 def _progress_bar(estimate_s: float, dt: float, wanted: bool):

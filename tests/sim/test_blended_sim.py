@@ -13,7 +13,6 @@ it skips until that plant has landed.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
@@ -237,15 +236,6 @@ def test_exact_json_has_no_blended_keys(capsys, tmp_path):
 
 # ---------------------------------------------------------------- the dynamic plant
 
-def dynamic_plant_options() -> dict:
-    """How to ask for the dynamic stepper plant (docs/architecture.md: phase 2,
-    ``simulate --plant dynamic``), or skip until it has landed."""
-    if "plant" not in {f.name for f in dataclasses.fields(SimOptions)}:
-        pytest.skip("the dynamic stepper plant (SimOptions.plant, simulate --plant dynamic) "
-                    "has not landed yet")
-    return {"plant": "dynamic"}
-
-
 def test_full_tray_on_the_dynamic_plant_loses_no_step(tmp_path):
     """The issue's last check: on the dynamic plant no step is lost over a
     full blended tray.  The carriage is where the motors turned it, so a lost
@@ -254,9 +244,13 @@ def test_full_tray_on_the_dynamic_plant_loses_no_step(tmp_path):
     step on any blended move (`pickarm motor --method blended`); at full step
     it predicts drop 2's Y, which starts and stops at 80 pulses/s in the
     low-frequency resonance, to lose 8 steps out and 372 back."""
-    options = dynamic_plant_options()
-    result = run(config_with(BLENDED, {"drive.microstepping": 8}), 16, "auto", tmp_path, **options)
+    config = config_with(BLENDED, {"drive.microstepping": 8, "simulation.plant": "dynamic",
+                                   "load.x.encoder_counts_per_rev": 4000,
+                                   "load.y.encoder_counts_per_rev": 4000})
+    result = run(config, 16, "auto", tmp_path)
     assert result.record.stop_reason == "done" and not result.plc_faults
+    assert result.motor is not None and not result.motor.lost_steps
+    assert result.motor.totals.steps_lost == {"x": 0, "y": 0}
     assert result.totals.max_target_error == {"x": 0, "y": 0}
     assert result.totals.blended.trip_starts == {"x": (1, 1), "y": (1, 1)}
     assert result.totals.blended.corridor_violations == 0
