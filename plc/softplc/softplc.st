@@ -80,9 +80,9 @@ VAR
     LinkCmdDuplicates AT %QW25 : UINT;  (* command frames repeated or late, ignored *)
     StatusXPos      AT %QD20 : DINT;    (* X pulses from home, PA_PickSequence.XPos *)
     StatusYPos      AT %QD21 : DINT;
-    DiagXFollowing  AT %QD22 : DINT;    (* X following error, pulses (CiA 402 drives) *)
+    DiagXFollowing  AT %QD22 : DINT;    (* X following error, pulses (CiA 402 drive or encoder) *)
     DiagYFollowing  AT %QD23 : DINT;
-    DiagXStepsLost  AT %QD24 : DINT;    (* X pulses played minus the drive's position at standstill *)
+    DiagXStepsLost  AT %QD24 : DINT;    (* X pulses played minus where the axis stands, at standstill *)
     DiagYStepsLost  AT %QD25 : DINT;
 END_VAR
 VAR

@@ -60,11 +60,12 @@ class CanOptions:
     replay: Path | None = None
     log: Path | None = None
     faults: tuple[BusFault, ...] = ()
-    drives: bool = False            # the axes are CiA 402 drives: their diagnostic frames are sent
 
 
 class CanLink:
-    def __init__(self, options: CanOptions, iomap, dt: float) -> None:
+    def __init__(self, options: CanOptions, iomap, dt: float, diagnostics: bool = False) -> None:
+        """``diagnostics``: the axes report a following error (CiA 402 drives,
+        or encoders the PLC supervises), so the diagnostic frames are sent."""
         import can
 
         if options.host not in HOSTS:
@@ -102,7 +103,7 @@ class CanLink:
             self.close(discard=True)
             raise
         self._wall0: float | None = None
-        self.stack = PlcStack(self.codec, self.plc_bus, self._stamp, self.log, options.drives)
+        self.stack = PlcStack(self.codec, self.plc_bus, self._stamp, self.log, diagnostics)
         self._command_id = self.codec.command.frame_id
 
     def _open(self, spec: BusSpec, channel: str | None):

@@ -41,8 +41,9 @@ INITIAL_INPUTS = {"HostStart": False, "HostStop": False, "HostReset": False, "Ho
 #: The trace's channel of the host's bus (the drives' bus is the next one).
 HOST_CHANNEL = 0
 
-#: Frames sent only when the axes are CiA 402 drives (their diagnostics).
-DRIVE_FRAMES = ("PA_DiagX", "PA_DiagY")
+#: Frames sent only when the axes report a following error (CiA 402 drives, or
+#: encoders the PLC supervises): their diagnostics.
+DIAGNOSTIC_FRAMES = ("PA_DiagX", "PA_DiagY")
 
 
 class PlcStack:
@@ -51,7 +52,7 @@ class PlcStack:
     time itself on the virtual bus); ``log(message)`` receives every frame."""
 
     def __init__(self, codec: Codec, bus, stamp: Callable[[float], float],
-                 log: Callable | None = None, drives: bool = False) -> None:
+                 log: Callable | None = None, diagnostics: bool = False) -> None:
         import can
 
         self._Message = can.Message
@@ -70,7 +71,7 @@ class PlcStack:
         self._fault_was = False
         self.event_pending = False
         self._command_id = codec.command.frame_id
-        self._cyclic = tuple(f for f in codec.tx if f.period_scans and (drives or f.name not in DRIVE_FRAMES))
+        self._cyclic = tuple(f for f in codec.tx if f.period_scans and (diagnostics or f.name not in DIAGNOSTIC_FRAMES))
         self._event = next(f for f in codec.tx if f.name == FAULT_EVENT)
 
     # -- receiving ------------------------------------------------------------

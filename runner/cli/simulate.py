@@ -130,8 +130,7 @@ def _can_options(args, config):
     if any(f.kind == "drive_hb" for f in faults) and args.drive != "cia402":
         raise PickarmError("--can-fault drive_hb needs --drive cia402")
     return CanOptions(spec, host=host, replay=Path(args.can_replay) if args.can_replay else None,
-                      log=Path(args.can_log) if args.can_log else None, faults=faults,
-                      drives=args.drive == "cia402")
+                      log=Path(args.can_log) if args.can_log else None, faults=faults)
 
 
 def _run_arguments(sub: argparse.ArgumentParser) -> None:

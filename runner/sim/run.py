@@ -319,7 +319,8 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     link = None
     if options.can is not None:         # opened first: a bad interface or trace fails before the build
         from runner.can.link import CanLink
-        link = CanLink(options.can, iomap, dt)
+        encoders = config.load.x.encoder_counts_per_rev > 0 or config.load.y.encoder_counts_per_rev > 0
+        link = CanLink(options.can, iomap, dt, diagnostics=options.drive == "cia402" or encoders)
         if link.replay_last_scan is not None and options.cap_s is None:
             cap = (link.replay_last_scan + 1) * dt      # the recording's last scan
     trace = None

@@ -29,7 +29,7 @@ def backend() -> str:
 def run(tmp_path, drive="cia402", config=CONFIG, log=None, can_faults=(), **options):
     can_options = None
     if log or can_faults:
-        can_options = CanOptions(VIRTUAL, log=tmp_path / log if log else None, drives=drive == "cia402",
+        can_options = CanOptions(VIRTUAL, log=tmp_path / log if log else None,
                                  faults=tuple(parse_bus_fault(f) for f in can_faults))
     return simulate(config, SimOptions(backend=backend(), drive=drive, can=can_options,
                                        build_dir=tmp_path / "build", **options))
@@ -151,3 +151,39 @@ def test_a_sync_period_that_is_not_whole_scans_is_refused(tmp_path):
     from codegen.errors import PickarmError
     with pytest.raises(PickarmError, match="whole number of plc.scan_time_s"):
         run(tmp_path, config=config_with(CONFIG, {"can.sync_period_s": 0.0025}), rows=1)
+
+
+# ---------------------------------------------------------------- the dynamic plant behind the drives
+
+def test_behind_its_drives_the_dynamic_plant_ends_every_move_on_the_pulse_train_path(tmp_path):
+    """The drives' position actual is the model's rotor: at microstepping 8,
+    where the model loses no step, every move ends where the pulse trains
+    end it on the same plant."""
+    config = config_with(CONFIG, {"drive.microstepping": 8, "simulation.plant": "dynamic"})
+    pto = run(tmp_path, drive="pto", config=config, rows=2)
+    cia = run(tmp_path, drive="cia402", config=config, rows=2)
+    assert pto.record.stop_reason == cia.record.stop_reason == "done"
+    assert pto.motor is not None and cia.motor is not None
+    assert not pto.motor.lost_steps and not cia.motor.lost_steps
+    assert cia.can["drives"]["emcy"] == {"x": [], "y": []}
+    assert [m.move_id for m in cia.moves] == [m.move_id for m in pto.moves]
+    assert all(m.x.endpoint_error == m.y.endpoint_error == 0 for m in cia.moves + pto.moves)
+    assert (cia.gantry.x.position, cia.gantry.y.position) == (pto.gantry.x.position, pto.gantry.y.position)
+    # pulses emitted: the drive takes its target once per SYNC, so where Y reverses at an
+    # arc's apex within one period (at microstepping 8, Y passes a few pulses there) the
+    # steps out and back inside it cancel; the ends are the same
+    for a, b in zip(cia.moves, pto.moves):
+        assert a.x.pulses == b.x.pulses and 0 <= b.y.pulses - a.y.pulses <= 4
+
+
+def test_a_dynamic_motor_out_of_step_behind_its_drive_is_an_emcy_and_a_drive_fault(tmp_path):
+    """At full step the model's Y falls out of step at its first start
+    (docs/architecture.md, the dynamic plant): behind a CiA 402 drive that is
+    the drive's following error, EMCY 0x8611 and ERR_Y_DRIVE in the PLC."""
+    config = config_with(CONFIG, {"simulation.plant": "dynamic"})
+    result = run(tmp_path, config=config, rows=1)
+    assert [c for _, c in result.plc_faults] == [0x1016]
+    emcy = result.can["drives"]["emcy"]
+    assert emcy["x"] == [] and len(emcy["y"]) == 1 and emcy["y"][0].startswith("0x8611 at ")
+    assert result.can["drives"]["drive_states"]["y"] == "FAULT"
+    assert result.motor.lost_steps and result.motor.totals.steps_lost["y"] % 4 == 0

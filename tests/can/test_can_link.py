@@ -13,7 +13,7 @@ from pathlib import Path
 import can
 import pytest
 
-from codegen.config import load_config
+from codegen.config import config_with, load_config
 from runner.backends import available_backends
 from runner.can.codec import Codec
 from runner.can.faults import parse_bus_fault
@@ -270,3 +270,39 @@ def test_a_trace_of_another_bus_or_a_damaged_one_is_refused(tmp_path, capsys):
             err = capsys.readouterr().err
             assert message in err and err.count("\n") == 1, err
 
+
+
+# ---------------------------------------------------------------- the dynamic plant's diagnostics
+
+def test_steps_the_dynamic_plant_loses_reach_the_host_as_fault_event_and_diagnostics(tmp_path):
+    """With encoders, the PLC's own following error goes out in PA_DiagX/Y
+    (with pulse trains too, not only behind CiA 402 drives).  At full step the
+    model's Y falls out of step on the first arc (its start rate sits in the
+    low-frequency resonance, docs/architecture.md); the host sees the fault
+    event with ERR_FOLLOWING on Y and, once Y stands, the steps it lost."""
+    config = config_with(CONFIG, {"simulation.plant": "dynamic", "load.x.encoder_counts_per_rev": 4000,
+                                  "load.y.encoder_counts_per_rev": 4000})
+    result = simulate(config, SimOptions(backend=backend(), rows=1, build_dir=tmp_path / "build",
+                                         reset_after_fault_s=0.5,
+                                         can=CanOptions(VIRTUAL, log=tmp_path / "lost.blf")))
+    assert [code for _, code in result.plc_faults][:1] == [0x0206]
+    first = next(mv.y for mv in result.motor.moves if mv.y is not None and mv.y.lost)
+    assert first.steps_lost != 0 and first.steps_lost % 4 == 0 and result.motor.totals.steps_lost["x"] == 0
+    events = decoded(tmp_path / "lost.blf", "PA_FaultEvent")
+    assert events[0][1]["ErrorID"] == 0x0206
+    x, y = decoded(tmp_path / "lost.blf", "PA_DiagX"), decoded(tmp_path / "lost.blf", "PA_DiagY")
+    t_fault = result.plc_faults[0][0]
+    assert x and len(x) == len(y)
+    before = [d for t, d in x if t < t_fault]
+    assert {d["DiagXStepsLost"] for d in before} == {0} and max(abs(d["DiagXFollowing"]) for d in before) <= 3
+    window = round(config.plc.following_window_full_steps * config.drive.microstepping)
+    after = [d for t, d in y if t_fault + 0.1 < t < t_fault + 0.5]  # Y stands, its fault latched
+    assert after and all(abs(d["DiagYFollowing"]) > window for d in after)
+    # the encoder reads where the rotor is: the steps lost in whole pulses, within a count's truncation
+    assert {d["DiagYStepsLost"] for d in after} == {after[0]["DiagYFollowing"]}
+    assert abs(abs(after[0]["DiagYStepsLost"]) - abs(first.settled_error_full_steps)) <= 1
+
+
+def test_without_encoders_or_drives_no_diagnostics_go_out(tmp_path):
+    run(tmp_path, log="plain.asc")
+    assert decoded(tmp_path / "plain.asc", "PA_DiagX") == [] and decoded(tmp_path / "plain.asc", "PA_Status")
