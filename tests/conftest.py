@@ -1,5 +1,6 @@
 """Shared fixtures. Tests that need matiec take the ``matiec`` fixture and skip,
-with the reason printed in pytest's summary (-ra), when it is absent."""
+with the reason printed in pytest's summary (-ra), when it is absent; tests of
+the C twins take ``csim_lib`` and skip when gcc cannot build runner/csim."""
 
 from __future__ import annotations
 
@@ -19,6 +20,17 @@ def matiec():
     if reason:
         pytest.skip(reason)
     return find_matiec()
+
+
+@pytest.fixture(scope="session")
+def csim_lib():
+    from codegen.errors import PickarmError
+    from runner import csim
+
+    try:
+        return csim.get_lib()
+    except PickarmError as exc:
+        pytest.skip(f"runner/csim cannot be built here: {exc}")
 
 
 @pytest.fixture(scope="session")

@@ -77,3 +77,13 @@ def open_bus(spec: BusSpec, channel: str | None = None, **extra):
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise PickarmError(f"can: cannot open {spec.interface} channel {channel or spec.channel}: "
                            f"{reason}") from None
+
+
+def shutdown_all(buses) -> None:
+    """Shut every bus of ``buses`` down, each on its own: one that failed
+    half-way has nothing left to release and does not keep the others open."""
+    for bus in buses:
+        try:
+            bus.shutdown()
+        except Exception:
+            pass

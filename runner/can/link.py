@@ -29,7 +29,7 @@ from codegen.errors import PickarmError
 from runner.can.codec import Codec
 from runner.can.faults import BusFault, Injector
 from runner.can.host import ReplayHost, ScriptHost
-from runner.can.interfaces import BusSpec, open_bus
+from runner.can.interfaces import BusSpec, open_bus, shutdown_all
 from runner.can.stack import PlcStack
 from runner.signals import BUTTONS, ROWS_REQUEST, names
 from runner.sim.loop import Operator
@@ -179,11 +179,7 @@ class CanLink:
     # -- the end ------------------------------------------------------------------
     def close(self, discard: bool = False) -> Path | None:
         """Shut the buses down and finish the trace (its path), or drop it."""
-        for bus in self._buses:
-            try:
-                bus.shutdown()
-            except Exception:    # a bus that failed half-way: nothing left to release
-                pass
+        shutdown_all(self._buses)
         self._buses = []
         log, self.log = self.log, None
         if log is None:

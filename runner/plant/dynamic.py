@@ -82,15 +82,8 @@ def play_sampled(p: AxisParams, events, t_end: float, scan_s: float,
             chunk.append(events[i])
             i += 1
         axis.advance(t1, chunk)
-        st = axis.take_stats()
-        pos, cmd = axis.position_full_steps(), axis.command_full_steps()
         t.append(t1)
-        trace.pos.append(pos)
-        trace.cmd.append(cmd)
-        trace.lag_mean.append(st.lag_sum / st.steps if st.steps else cmd - pos)
-        trace.lag_peak.append(st.lag_peak if st.steps else abs(cmd - pos))
-        trace.pos_max.append(st.pos_max if st.steps else pos)
-        trace.pos_min.append(st.pos_min if st.steps else pos)
+        trace.sample(axis.position_full_steps(), axis.command_full_steps(), axis.take_stats())
         k += 1
     return t, trace
 
@@ -131,14 +124,8 @@ class DynamicGantry(Gantry):
         self.record.t.append(t_end)
         for motor, events, trace in zip(self.motors, self._events, (self.record.x, self.record.y)):
             motor.advance(t_end, events.between(t_s, t_end))
-            st = motor.take_stats()
-            pos, cmd = motor.position_full_steps(), motor.command_full_steps()
-            trace.pos.append(pos)
-            trace.cmd.append(cmd)
-            trace.lag_mean.append(st.lag_sum / st.steps if st.steps else cmd - pos)
-            trace.lag_peak.append(st.lag_peak if st.steps else abs(cmd - pos))
-            trace.pos_max.append(st.pos_max if st.steps else pos)
-            trace.pos_min.append(st.pos_min if st.steps else pos)
+            stats = motor.take_stats()
+            trace.sample(motor.position_full_steps(), motor.command_full_steps(), stats)
         return self._inputs(t_end)
 
     def position_m(self) -> tuple[float, float]:
@@ -166,31 +153,13 @@ class DynamicGantry(Gantry):
         m = self.motors[axis]
         return m.position_full_steps() * m.p.microstepping
 
-    def _encoder_count(self, axis: int) -> int:
+    def _positions(self) -> tuple[float, float]:
+        """The carriage is where the rotors turned it."""
+        return self.rotor_pulses(0), self.rotor_pulses(1)
+
+    def _encoder_count(self, axis: int, position: float) -> int:
+        """The encoder on the rotor: counts of its angle since power-up."""
         k = self._counts_per_rad[axis]
         if not k:
             return 0
         return math.floor((self.motors[axis].state.theta - self._theta0[axis]) * k + 0.5)
-
-    def _inputs(self, t: float):
-        x, y = self.x, self.y
-        xp, yp = self.rotor_pulses(0), self.rotor_pulses(1)
-        xl, yl = self._x_limits, self._y_limits
-        if self._trips or not (xl[0] <= xp <= xl[1] and yl[0] <= yp <= yl[1]) \
-                or not (self._limit_ok["x"] and self._limit_ok["y"]):
-            x_ok, y_ok = self._limit_ok_at("x", xp, t), self._limit_ok_at("y", yp, t)
-        else:
-            x_ok = y_ok = True
-        return {
-            "EStopOk": self._estop_ok(t) if self._estops else True,
-            "XLimitOk": x_ok,
-            "YLimitOk": y_ok,
-            "TrayDone": self._tray_done,
-            "XRunning": x.running,
-            "YRunning": y.running,
-            "XCount": x.count,
-            "YCount": y.count,
-            "XEncoder": self._encoder_count(0),
-            "YEncoder": self._encoder_count(1),
-        }
-

@@ -164,9 +164,13 @@ class Gantry(Plant):
         self._limit_ok[axis] = ok
         return ok
 
+    def _positions(self) -> tuple[float, float]:
+        """Where the carriage stands, pulses from the origin: a step per pulse."""
+        return self.x.position, self.y.position
+
     def _inputs(self, t: float) -> dict[str, Value]:
         x, y = self.x, self.y
-        xp, yp = x.position, y.position
+        xp, yp = self._positions()
         xl, yl = self._x_limits, self._y_limits
         if self._trips or not (xl[0] <= xp <= xl[1] and yl[0] <= yp <= yl[1]) \
                 or not (self._limit_ok["x"] and self._limit_ok["y"]):
@@ -182,11 +186,14 @@ class Gantry(Plant):
             "YRunning": y.running,
             "XCount": x.count,
             "YCount": y.count,
-            "XEncoder": self._encoder(0, xp) if self._encoders else 0,
-            "YEncoder": self._encoder(1, yp) if self._encoders else 0,
+            "XEncoder": self._encoder_count(0, xp),
+            "YEncoder": self._encoder_count(1, yp),
         }
 
-    def _encoder(self, axis: int, position: int) -> int:
-        """The ideal encoder: counts from the carriage's steps since power-up."""
+    def _encoder_count(self, axis: int, position: float) -> int:
+        """The ideal encoder: counts from the carriage's steps since power-up
+        (0 without an encoder)."""
+        if not self._encoders:
+            return 0
         return self.params.encoder_count(axis, position - self._home[axis])
 

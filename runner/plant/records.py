@@ -148,6 +148,19 @@ class RotorTrace:
     pos_min: array = field(default_factory=lambda: array("d"))
     at_steps: array = field(default_factory=lambda: array("d"))
 
+    def sample(self, pos: float, cmd: float, stats) -> None:
+        """Append one interval: the rotor at ``pos`` and the drive at ``cmd``
+        at its end, and ``stats`` (:class:`runner.plant.stepper.ScanStats`)
+        over its integration steps; an interval without a step (nothing to
+        integrate) takes its end's values."""
+        self.pos.append(pos)
+        self.cmd.append(cmd)
+        steps = stats.steps
+        self.lag_mean.append(stats.lag_sum / steps if steps else cmd - pos)
+        self.lag_peak.append(stats.lag_peak if steps else abs(cmd - pos))
+        self.pos_max.append(stats.pos_max if steps else pos)
+        self.pos_min.append(stats.pos_min if steps else pos)
+
 
 @dataclass
 class MotorRecord:

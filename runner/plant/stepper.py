@@ -255,6 +255,18 @@ class ScanStats:
     pos_max: float = -math.inf
     pos_min: float = math.inf
 
+    def note(self, pos: float, cmd: float) -> None:
+        """One RK4 step's end: the rotor at ``pos``, the drive at ``cmd``
+        (full steps); the step count is added by the integrator, per pass."""
+        lag = cmd - pos
+        self.lag_sum += lag
+        if abs(lag) > self.lag_peak:
+            self.lag_peak = abs(lag)
+        if pos > self.pos_max:
+            self.pos_max = pos
+        if pos < self.pos_min:
+            self.pos_min = pos
+
 
 def reference_table(p: AxisParams) -> tuple[tuple[float, float], ...]:
     """(i_A, i_B) references for each microstep of one electrical cycle."""
@@ -456,15 +468,7 @@ class StepperAxis:
                 e_in += h6 * (d1[4] + 2.0 * (d2[4] + d3[4]) + d4[4])
             t += h
             if st is not None:
-                pos = (nr * th - _QUARTER) / _HALF
-                lag = cmd - pos
-                st.lag_sum += lag
-                if abs(lag) > st.lag_peak:
-                    st.lag_peak = abs(lag)
-                if pos > st.pos_max:
-                    st.pos_max = pos
-                if pos < st.pos_min:
-                    st.pos_min = pos
+                st.note((nr * th - _QUARTER) / _HALF, cmd)
             if rec:
                 self._since_record += 1
                 if self._since_record >= every:
@@ -554,15 +558,7 @@ class StepperAxis:
             t += h
             n_steps += 1
             if st is not None:
-                pos = (nr * y[0] - _QUARTER) / _HALF
-                lag = cmd - pos
-                st.lag_sum += lag
-                if abs(lag) > st.lag_peak:
-                    st.lag_peak = abs(lag)
-                if pos > st.pos_max:
-                    st.pos_max = pos
-                if pos < st.pos_min:
-                    st.pos_min = pos
+                st.note((nr * y[0] - _QUARTER) / _HALF, cmd)
             if rec:
                 self._since_record += 1
                 if self._since_record >= every:

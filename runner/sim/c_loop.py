@@ -151,7 +151,7 @@ class _Bridge:
 
 
 def _is_dynamic(plant) -> bool:
-    from runner.plant.dynamic import DynamicGantry    # not loaded for a kinematic run
+    from runner.plant.dynamic import DynamicGantry  # not loaded for a kinematic run
     return type(plant) is DynamicGantry
 
 

@@ -11,7 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from codegen.config import load_config
-from codegen.errors import PickarmError
 from runner import csim
 from runner.plant.faults import DriveBlocked, EStop, LimitTrip, LostPulses
 from runner.plant.gantry import Gantry
@@ -20,11 +19,8 @@ from runner.signals import PLANT_INPUTS, PLANT_OUTPUTS, names
 
 
 @pytest.fixture(scope="module", autouse=True)
-def library():
-    try:
-        return csim.get_lib()
-    except PickarmError as exc:
-        pytest.skip(f"runner/csim cannot be built here: {exc}")
+def library(csim_lib):
+    return csim_lib
 
 
 @pytest.fixture(scope="module")

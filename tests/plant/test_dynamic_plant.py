@@ -27,11 +27,8 @@ CONFIG = config_with(load_config(None), {"load.x.encoder_counts_per_rev": 4000,
 
 
 @pytest.fixture(scope="module", autouse=True)
-def library():
-    try:
-        return csim.get_lib()
-    except PickarmError as exc:
-        pytest.skip(f"runner/csim cannot be built here: {exc}")
+def library(csim_lib):
+    return csim_lib
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from codegen.config import config_with, load_config
-from codegen.errors import PickarmError
 from runner import csim
 from runner.plant.stepper import StepperAxis, axis_params, events_at_rate
 
@@ -20,11 +19,8 @@ CONFIG = load_config(None)
 
 
 @pytest.fixture(scope="module", autouse=True)
-def library():
-    try:
-        return csim.get_lib()
-    except PickarmError as exc:
-        pytest.skip(f"runner/csim cannot be built here: {exc}")
+def library(csim_lib):
+    return csim_lib
 
 
 def params(axis: str, chopper: str = "averaged", microstepping: int = 1, **changes):

@@ -21,7 +21,7 @@ from __future__ import annotations
 import itertools
 from typing import Callable
 
-from runner.can.interfaces import BusSpec
+from runner.can.interfaces import BusSpec, shutdown_all
 
 #: The trace's channel of the drives' bus (the host's is 0).
 DRIVE_CHANNEL = 1
@@ -154,11 +154,7 @@ class DriveBus:
         return min(times) if times else None
 
     def close(self) -> None:
-        for bus in self._buses:
-            try:
-                bus.shutdown()
-            except Exception:    # a bus that failed half-way: nothing left to release
-                pass
+        shutdown_all(self._buses)
         self._buses = []
 
 
