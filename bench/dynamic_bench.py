@@ -117,10 +117,9 @@ def model_per_second(microstepping: int) -> tuple[float, float]:
     reference."""
     from codegen.config import config_with, load_config
     from codegen.plan.planner import plan
-    from runner.plant import dynamic
     from runner.plant.characterize import table_events
-    from runner.plant.dynamic import play_sampled
     from runner.plant.stepper import StepperAxis, axis_params
+    from runner.sim import paper_runs
 
     config = config_with(load_config(None), {"drive.microstepping": microstepping})
     arc = plan(config).tables.arc2
@@ -130,16 +129,16 @@ def model_per_second(microstepping: int) -> tuple[float, float]:
 
     def timed() -> float:
         t0 = time.perf_counter()
-        play_sampled(p, events, t_end, 0.001)
+        paper_runs.play_sampled(p, events, t_end, 0.001)
         return (time.perf_counter() - t0) / t_end
 
     c = statistics.median(timed() for _ in range(RUNS))
-    original = dynamic.model_axis
-    dynamic.model_axis = lambda p, start=0, at_steps=None: StepperAxis(p, start, stats=True, at_steps=at_steps)
+    original = paper_runs.model_axis
+    paper_runs.model_axis = lambda p, start=0, at_steps=None: StepperAxis(p, start, stats=True, at_steps=at_steps)
     try:
         python = timed()
     finally:
-        dynamic.model_axis = original
+        paper_runs.model_axis = original
     return c, python
 
 

@@ -1,6 +1,6 @@
 """Motor-model benchmark: what the Python reference of the dynamic stepper model
-(runner/plant/stepper.py) costs per simulated second, so that phase 2 knows
-how much its C twin must win.
+(runner/plant/stepper.py) costs per simulated second: the cost its C twin
+(runner/csim/stepper.c) is measured against.
 
 Measured in-process on one axis of the default configuration:
 

@@ -7,7 +7,7 @@ tolerance of half a unit in its last digit, 5e-9.  Each :class:`Discrepancy`
 records, for the numbers it names, why the paper's figure is not what its own
 method gives: a slip (with the corrected figure), rounded inputs, or a
 modelling difference.  The arithmetic behind each was checked by hand and is
-re-done by :mod:`codegen.report` from the printed numbers alone.
+re-done by :mod:`codegen.paper.report` from the printed numbers alone.
 
 Identifiers are ``<source>.<item>``; sources are ``t1``-``t7`` (Tables 1-7),
 ``e8``, ``e9``, ``e13``, ``e15``-``e19`` (equations), ``s23`` (the text of
@@ -104,8 +104,10 @@ def _table7_windows() -> list[Printed]:
     return out
 
 
-#: Table 8's check points along X (m), inputs of the comparison.
+#: Table 8's check points along X (m), inputs of the comparison: as printed,
+#: and as the metrics take them (X along trajectory 1 from the pick point).
 TABLE8_X = ("0.023", "0.046", "0.0575", "0.069", "0.092")
+TABLE8_X_M = tuple(float(x) for x in TABLE8_X)
 
 TABLE4_TIMES = ["0", "0.18444", "0.36888", "0.55332", "0.73776", "0.92220",
                 "1.10664", "1.29108", "1.47552", "1.65996", "1.8444"]

@@ -43,15 +43,27 @@ per hour it allows (``cycle_time_s``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from codegen.plan.timelaw import MotionProfile, trapezoid_profile
 
-if TYPE_CHECKING:
-    from codegen.plan.blended import BlendedProfile
-
 #: Seconds per hour, for rows per hour.
 HOUR_S = 3600.0
+
+
+class TripProfile(Protocol):
+    """What the timing takes from a blended move's profile
+    (:class:`codegen.plan.blended.BlendedProfile` is one): the planner hands
+    it over, so that this module needs nothing of the blended planner."""
+
+    crossing_s: float                # out: Y reaches the tray mouth, X starts
+    limited_by: str                  # "x": X's travel sets the duration
+
+    @property
+    def total_s(self) -> float: ...
+    def start_events(self) -> int: ...
+    def back_start_events(self) -> int: ...
+    def starts(self) -> dict[str, int]: ...
 
 
 @dataclass(frozen=True)
@@ -185,7 +197,7 @@ def _timed(method: str, out_s: float, back_s: float, starts: dict[str, int], eve
     return MethodTiming(method, out_s, back_s, starts, events, cycle, rows_per_hour(cycle), **extra)
 
 
-def blended_timing(profile: "BlendedProfile", start_s: float, dwells: CycleDwells) -> MethodTiming:
+def blended_timing(profile: TripProfile, start_s: float, dwells: CycleDwells) -> MethodTiming:
     """The blended move (codegen.plan.blended) each way, a start time per start
     event: out, Y at 0 and X at the crossing; back, the mirror, both together
     (unless Y stopped at the mouth before X ended, as with no rise)."""
@@ -201,7 +213,7 @@ def blended_timing(profile: "BlendedProfile", start_s: float, dwells: CycleDwell
 def timing_model(lift_m: float, rise_m: float, drop_x_m: float, arc_x: MotionProfile,
                  vmax: float, start_s: float, arc_pays_start_time: bool = True, *,
                  arc_time_scale: float = 1.0, arc_note: str | None = None,
-                 blended: "BlendedProfile | None" = None,
+                 blended: TripProfile | None = None,
                  dwells: CycleDwells | None = None) -> TimingModel:
     """Section 5.3 for one drop position (3.432801 s rectangular for drop 1).
 

@@ -7,7 +7,7 @@ reviewer may realign a column); anything else that is not that format is
 refused as "not a pickarm table", naming the file and line.
 
 The frequencies come back as the decimal values written; the PLC holds each as
-the nearest 32-bit float (:func:`codegen.st.real_value`).  Durations come back
+the nearest 32-bit float (:func:`codegen.st.format.real_value`).  Durations come back
 both as the integer DurationUs written and, in the tables, in seconds.
 """
 
@@ -188,7 +188,7 @@ def _read_params(cur: _Lines) -> SequenceParams:
 
 
 def has_generated_header(text: str) -> bool:
-    """Whether ``text`` starts as :func:`codegen.st.header_comment` writes a
+    """Whether ``text`` starts as :func:`codegen.st.write.header_comment` writes a
     file's first line (the rest of the header is checked by :func:`read_tables`)."""
     return _HEADER_START.match(text) is not None
 

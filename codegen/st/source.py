@@ -1,7 +1,7 @@
 """The declarations of an ST source: its types and POUs, with each POU's body text.
 
 A small reader of the IEC 61131-3 declaration syntax that ``plc/`` and the
-generated tables use, for the PLCopen export (:mod:`codegen.plcopen`).  It
+generated tables use, for the PLCopen export (:mod:`codegen.st.plcopen`).  It
 models what PLCopen XML holds: data types (aliases, arrays, structs,
 enumerations, subranges, strings), POU interfaces (variable blocks with their
 qualifiers, located addresses, initial values and trailing comments) and each

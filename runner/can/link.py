@@ -32,7 +32,6 @@ from runner.can.host import ReplayHost, ScriptHost
 from runner.can.interfaces import BusSpec, open_bus, shutdown_all
 from runner.can.stack import PlcStack
 from runner.signals import BUTTONS, ROWS_REQUEST, names
-from runner.sim.loop import Operator
 
 #: Who commands the PLC: the operator's script as a host's frames, a
 #: recorded trace's command frames, or a host on the bus (a tool, an HMI, a test).
@@ -40,15 +39,6 @@ HOSTS = ("script", "replay", "bus")
 
 _IDLE_BUTTONS = {**{name: False for name in names(BUTTONS)}, ROWS_REQUEST.name: 0}
 _private = itertools.count(1)
-
-
-class BusOperator(Operator):
-    """The operator of a run commanded over the bus: it presses nothing, and
-    a fault does not end the run (the host may reset it)."""
-
-    @property
-    def waiting_to_restart(self) -> bool:
-        return True
 
 
 @dataclass

@@ -125,7 +125,7 @@ def characterise(config) -> dict:
 
 
 def _paper(config) -> tuple[list, object, object]:
-    from runner.plant.paper_runs import figure17, figure18, report_rows
+    from runner.sim.paper_runs import figure17, figure18, report_rows
     return report_rows(config), figure17(config), figure18(config)
 
 

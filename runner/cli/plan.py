@@ -188,7 +188,7 @@ def reproduction_model_rows(config):
     configuration's motor cannot be modelled, which the report then lists as
     not reproduced)."""
     from codegen.errors import PickarmError
-    from runner.plant.paper_runs import report_rows, start_stop_rows, table8_rows
+    from runner.sim.paper_runs import report_rows, start_stop_rows, table8_rows
     try:
         return report_rows(config) + table8_rows(config) + start_stop_rows(config)
     except PickarmError:

@@ -52,42 +52,6 @@ from runner.plant.stepper import AxisParams, BurstEvents, StepperAxis, axis_para
 _TWO_PI = 2.0 * math.pi
 
 
-def model_axis(p: AxisParams, start_microsteps: int = 0, at_steps=None):
-    """One axis of the model with its scan statistics: the C twin where the
-    library can be built (the same doubles, some twenty times faster), else
-    the Python reference."""
-    from codegen.errors import PickarmError
-    try:
-        from runner.csim import CStepper
-        return CStepper(p, start_microsteps, at_steps=at_steps)
-    except PickarmError:
-        return StepperAxis(p, start_microsteps, stats=True, at_steps=at_steps)
-
-
-def play_sampled(p: AxisParams, events, t_end: float, scan_s: float,
-                 start_microsteps: int = 0) -> tuple[array, RotorTrace]:
-    """``events`` played on one axis of the model from rest at
-    ``start_microsteps``, integrated in intervals of ``scan_s`` to ``t_end``
-    and sampled as the dynamic plant samples its motors: the intervals' ends
-    and a :class:`RotorTrace` (a table played straight on the model, as by
-    an ideal pulse output, measured like a soft-PLC run)."""
-    trace = RotorTrace()
-    axis = model_axis(p, start_microsteps, trace.at_steps)
-    t = array("d")
-    i, k = 0, 0
-    while k * scan_s < t_end - 1e-12:
-        t1 = (k + 1) * scan_s
-        chunk = []
-        while i < len(events) and events[i][0] <= t1:
-            chunk.append(events[i])
-            i += 1
-        axis.advance(t1, chunk)
-        t.append(t1)
-        trace.sample(axis.position_full_steps(), axis.command_full_steps(), axis.take_stats())
-        k += 1
-    return t, trace
-
-
 def motor_params(config) -> tuple[AxisParams, AxisParams]:
     """The models of X and Y for ``config`` (PickarmError naming the keys for a
     motor that does not fit the drive)."""

@@ -3,8 +3,8 @@ and the ball-screw load, driven by step/direction edges.
 
 This is the Python reference of the dynamic model (docs/architecture.md,
 "Dynamic stepper model").  Its per-step path uses only :mod:`math`, so the
-plant that phase 2 builds on it, and the C twin that must match it, need
-nothing else.
+dynamic plant built on it (runner/plant/dynamic.py) and the C twin that must
+match it (runner/csim/stepper.c) need nothing else.
 
 Motor (the form Simscape Electrical documents for its Stepper Motor block,
 ``Nr`` rotor teeth, rotor angle ``theta`` in mechanical radians, speed ``w``)::

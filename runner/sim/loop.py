@@ -142,6 +142,16 @@ class Operator:
         return self.halted_at is not None and self.resume_after_s is None
 
 
+class BusOperator(Operator):
+    """The operator of a run commanded by a host on a CAN bus
+    (:mod:`runner.can.link`): it presses nothing, and a fault does not end
+    the run (the host may reset it)."""
+
+    @property
+    def waiting_to_restart(self) -> bool:
+        return True
+
+
 # ---------------------------------------------------------------- recording
 
 class Recorder:

@@ -29,7 +29,7 @@ from runner.plant.plants import make_plant
 from runner.plant.records import GantryParams, GantryState
 from runner.signals import check_required
 from runner.sim import c_loop
-from runner.sim.loop import START_AT_S, Operator, RunRecord, run_loop
+from runner.sim.loop import START_AT_S, BusOperator, Operator, RunRecord, run_loop
 from runner.sim.metrics import (
     BLENDED_MOVE_NAMES,
     AxisPulses,
@@ -335,7 +335,6 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
         backend.load(prepare_program(sim_plan, plc_dir, options.build_dir), dt)
         plant = drive_plant(power_up, config, options, dt, link)
         if link is not None and options.can.host != "script":
-            from runner.can.link import BusOperator
             operator = BusOperator(rows, start_s=None)
         else:
             operator = Operator(rows, reset_after_s=options.reset_after_fault_s,

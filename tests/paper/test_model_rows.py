@@ -1,6 +1,6 @@
 """The reproduction report's dynamic-model rows beyond Figures 17-18: Table
 8's check points and the start-stops of the rectangular baseline against the
-paper's path, played on the model (runner/plant/paper_runs.py); the C twin
+paper's path, played on the model (runner/sim/paper_runs.py); the C twin
 and the Python model give the same rows."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ from __future__ import annotations
 import pytest
 
 from codegen.config import load_config
-from runner.plant import dynamic, paper_runs
 from runner.plant.stepper import StepperAxis
+from runner.sim import paper_runs
 
 CONFIG = load_config(None)
 
@@ -46,7 +46,7 @@ def test_table8_on_the_model(played):
 
 
 def test_the_python_model_gives_the_c_twins_rows(monkeypatch, played):
-    monkeypatch.setattr(dynamic, "model_axis",
+    monkeypatch.setattr(paper_runs, "model_axis",
                         lambda p, start=0, at_steps=None: StepperAxis(p, start, stats=True, at_steps=at_steps))
     python = paper_runs.trip_start_stops(CONFIG)
     assert [s.measured for s in python] == [s.measured for s in played]

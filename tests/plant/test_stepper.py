@@ -312,7 +312,7 @@ def test_an_undamped_start_at_the_natural_frequency_resonates():
 
 
 def test_events_from_the_pulse_outputs_log_are_its_pulses():
-    """What phase 2's plant hands the model per scan: the pulses of each
+    """What the dynamic plant hands the model per scan: the pulses of each
     interval, from the burst log, in time order, each once."""
     pto = PulseOutput(100_000.0)
     dt = 1e-3
@@ -332,7 +332,7 @@ def test_events_from_the_pulse_outputs_log_are_its_pulses():
 
 
 def test_the_burst_cursor_follows_a_growing_log_interval_by_interval():
-    """As phase 2's plant calls it: after each scan's pulse-output interval,
+    """As the dynamic plant calls it: after each scan's pulse-output interval,
     the new events only, without rescanning the log; a lost pulse is no event."""
     pto = PulseOutput(100_000.0)
     cursor = BurstEvents(pto.log.bursts)

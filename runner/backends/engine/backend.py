@@ -1,4 +1,4 @@
-"""The embedded engine behind the :class:`runner.backend.PlcBackend` interface.
+"""The embedded engine behind the :class:`runner.backends.base.PlcBackend` interface.
 
 Scan semantics are matiec's runtime's (docs/architecture.md): the input image
 is written, the program runs once at the current PLC time (0 on the first

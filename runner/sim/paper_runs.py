@@ -1,5 +1,7 @@
 """The paper's Figures 17 and 18 re-run on the dynamic motor model, and the
-rows the reproduction report sets beside the paper's numbers.
+rows the reproduction report sets beside the paper's numbers: tables and
+pulse trains played straight on the model, as by an ideal pulse output, and
+measured as a soft-PLC run's moves are (:func:`play_sampled`).
 
 * Figure 17 (section 5.3): the torque of a motor started at the start-stop
   frequency.  Here: the Y axis (the lift, upward against gravity) started from
@@ -21,9 +23,11 @@ rows the reproduction report sets beside the paper's numbers.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass
 
 from codegen.config import Config
+from codegen.errors import PickarmError
 from runner.plant.motor_metrics import (
     StepLoss,
     overshoot_full_steps,
@@ -31,7 +35,8 @@ from runner.plant.motor_metrics import (
     start_settle_s,
     steps_lost,
 )
-from runner.plant.stepper import StepperAxis, Trace, axis_params
+from runner.plant.records import RotorTrace
+from runner.plant.stepper import AxisParams, StepperAxis, Trace, axis_params
 
 FIG17_AXIS, FIG17_SPAN_S, FIG17_START_S = "y", 0.1, 0.02
 FIG18_AXIS, FIG18_HZ, FIG18_PULSES, FIG18_SPAN_S, FIG18_EARLY_S = "x", 200.0, 10, 0.1, 0.01
@@ -139,7 +144,7 @@ def report_rows(config: Config):
 # Both play tables straight on the model, as an ideal pulse output plays them
 # (characterize.table_events: each section back to back, a ramp linear),
 # from rest, sampled per scan as the dynamic plant samples its motors
-# (dynamic.play_sampled) and measured as a soft-PLC run's moves are
+# (play_sampled) and measured as a soft-PLC run's moves are
 # (motor_metrics.sampled_move, deviation_at_x): the same definitions as
 # `pickarm simulate --plant dynamic`, without the PLC's scan timing.
 
@@ -172,6 +177,41 @@ class PlayedStartStop:
     measured: object       # motor_metrics.SampledMove
 
 
+def model_axis(p: AxisParams, start_microsteps: int = 0, at_steps=None):
+    """One axis of the model with its scan statistics: the C twin where the
+    library can be built (the same doubles, some twenty times faster), else
+    the Python reference."""
+    try:
+        from runner.csim import CStepper
+        return CStepper(p, start_microsteps, at_steps=at_steps)
+    except PickarmError:
+        return StepperAxis(p, start_microsteps, stats=True, at_steps=at_steps)
+
+
+def play_sampled(p: AxisParams, events, t_end: float, scan_s: float,
+                 start_microsteps: int = 0) -> tuple[array, RotorTrace]:
+    """``events`` played on one axis of the model from rest at
+    ``start_microsteps``, integrated in intervals of ``scan_s`` to ``t_end``
+    and sampled as the dynamic plant samples its motors: the intervals' ends
+    and a :class:`RotorTrace` (a table played straight on the model, as by
+    an ideal pulse output, measured like a soft-PLC run)."""
+    trace = RotorTrace()
+    axis = model_axis(p, start_microsteps, trace.at_steps)
+    t = array("d")
+    i, k = 0, 0
+    while k * scan_s < t_end - 1e-12:
+        t1 = (k + 1) * scan_s
+        chunk = []
+        while i < len(events) and events[i][0] <= t1:
+            chunk.append(events[i])
+            i += 1
+        axis.advance(t1, chunk)
+        t.append(t1)
+        trace.sample(axis.position_full_steps(), axis.command_full_steps(), axis.take_stats())
+        k += 1
+    return t, trace
+
+
 def _moving_axes(table):
     return [(name, getattr(table, name)) for name in ("x", "y")
             if any(s.pulses for s in getattr(table, name).segments)]
@@ -180,7 +220,6 @@ def _moving_axes(table):
 def _play_axis(config, p, table, axis_name: str, start_microsteps: int):
     """(t, trace, events) of one axis of ``table`` played from rest."""
     from runner.plant.characterize import table_events
-    from runner.plant.dynamic import play_sampled
     events = table_events(getattr(table, axis_name), table.durations_s)
     t, trace = play_sampled(p, events, events[-1][0] + PLAY_SETTLE_S, float(config.plc.scan_time_s),
                             start_microsteps)
@@ -202,11 +241,11 @@ def table8_model(config) -> list[Table8Point]:
     and Y models from the tray mouth above the pick point: the rotors' and
     the command's Y deviation from the planned circle where each first
     reaches a Table 8 X."""
+    from codegen.paper.numbers import TABLE8_X_M
     from codegen.plan.planner import plan
     from runner.plant.dynamic import motor_params
     from runner.plant.motor_metrics import deviation_at_x
     from runner.plant.records import GantryParams
-    from runner.sim.metrics import TABLE8_X_M
 
     planned = plan(config)
     arc, circle = planned.tables.arc1, planned.trajectory1.circle
