@@ -1,7 +1,8 @@
 """The command-line edge of the configuration: ``--config`` and its overrides.
 
 Every sub-command that plans takes ``--config F`` and the same three
-overrides of ``planning.*``; :func:`config_from_args` applies them, once, so
+overrides of ``planning.*``; ``pickarm simulate`` also ``--plant``
+(:data:`KEY_OVERRIDES`).  :func:`config_from_args` applies them, once, so
 everything below the command line (planner, ST writer, XML export,
 simulation) takes one finished, validated configuration.
 """
@@ -22,6 +23,10 @@ OVERRIDES = {
     "shape": "section shape (default: planning.shape)",
 }
 
+#: Options of some sub-commands that set one key of another section: the
+#: option's destination -> the key's dotted name.
+KEY_OVERRIDES = {"plant": "simulation.plant"}
+
 
 def add_config_options(parser: argparse.ArgumentParser, overrides: bool = True) -> None:
     """``--config F`` and, with ``overrides``, ``--method``, ``--sections``, ``--shape``."""
@@ -40,10 +45,11 @@ def config_from_args(args: argparse.Namespace) -> Config:
 
     config = load_config(args.config)
     given = {key: getattr(args, key, None) for key in OVERRIDES}
-    if any(v is not None for v in given.values()):
-        config = config_with(config, **given)
+    keys = {dotted: getattr(args, dest) for dest, dotted in KEY_OVERRIDES.items()
+            if getattr(args, dest, None) is not None}
+    if keys or any(v is not None for v in given.values()):
+        config = config_with(config, keys, **given)
     return config
-
 
 
 def seconds(text: str) -> float:

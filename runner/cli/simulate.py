@@ -176,9 +176,6 @@ def _run_simulate(args: argparse.Namespace) -> int:
     from runner.sim.run import simulate
     from runner.sim.sim_plan import sim_plan_for
     config = config_from_args(args)
-    if args.plant is not None and args.plant != config.simulation.plant:
-        from codegen.config import config_with
-        config = config_with(config, {"simulation.plant": args.plant})
     if args.rows is not None and not 1 <= args.rows <= config.geometry.rows_per_tray:
         raise PickarmError(f"--rows must be 1..{config.geometry.rows_per_tray} "
                            f"(geometry.rows_per_tray), got {args.rows}")
