@@ -104,10 +104,8 @@ def _table7_windows() -> list[Printed]:
     return out
 
 
-#: Table 8's check points along X (m), inputs of the comparison: as printed,
-#: and as the metrics take them (X along trajectory 1 from the pick point).
+#: Table 8's check points along X (m), inputs of the comparison.
 TABLE8_X = ("0.023", "0.046", "0.0575", "0.069", "0.092")
-TABLE8_X_M = tuple(float(x) for x in TABLE8_X)
 
 TABLE4_TIMES = ["0", "0.18444", "0.36888", "0.55332", "0.73776", "0.92220",
                 "1.10664", "1.29108", "1.47552", "1.65996", "1.8444"]

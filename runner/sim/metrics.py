@@ -99,7 +99,6 @@ from itertools import accumulate
 from operator import itemgetter, mul
 from typing import Callable, Iterator
 
-from codegen.paper import numbers as paper
 from codegen.table import MoveTable, moving_runs
 from runner.plant.records import PulseTrainLog
 
@@ -118,8 +117,10 @@ RECOVER_MOVE = 7
 #: Seconds per hour, for rows per hour.
 HOUR_S = 3600.0
 
-#: The paper's Table 8 check points: X along trajectory 1, metres from the pick point.
-TABLE8_X_M = paper.TABLE8_X_M
+#: The paper's Table 8 check points: X along trajectory 1, metres from the pick
+#: point (codegen.paper.numbers.TABLE8_X as printed; a run does not load the
+#: paper's numbers, a test holds the two equal).
+TABLE8_X_M = (0.023, 0.046, 0.0575, 0.069, 0.092)
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,10 @@ from __future__ import annotations
 import pytest
 
 from codegen.config import load_config
+from codegen.paper import numbers as paper
 from runner.plant.stepper import StepperAxis
 from runner.sim import paper_runs
+from runner.sim.metrics import TABLE8_X_M
 
 CONFIG = load_config(None)
 
@@ -38,7 +40,7 @@ def test_the_trips_start_stops_and_which_lose_steps(played):
 
 def test_table8_on_the_model(played):
     points = paper_runs.table8_model(CONFIG)
-    assert [p.x_m for p in points] == [0.023, 0.046, 0.0575, 0.069, 0.092]
+    assert [p.x_m for p in points] == [float(x) for x in paper.TABLE8_X] == list(TABLE8_X_M)
     # the pulses' staircase stays within a third of a millimetre of the circle; the rotors
     # are off by what the arc's Y lost (a full step is 0.05 mm)
     assert all(abs(p.command_m) < 3.5e-4 for p in points)
