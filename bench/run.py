@@ -17,14 +17,20 @@ BENCHES = ("plan_bench.py", "sim_bench.py", "can_bench.py", "ruckig_bench.py", "
 
 
 def main() -> int:
+    failed = []
     for name in BENCHES:
         path = HERE / name
         if not path.exists():
             print(f"bench: {name} not present, skipped", file=sys.stderr)
             continue
         print(f"== {name}", flush=True)
-        runpy.run_path(str(path), run_name="__main__")
-    return 0
+        try:
+            runpy.run_path(str(path), run_name="__main__")
+        except SystemExit as end:       # a bench's own sys.exit(main()) ends that bench, not the run
+            if end.code not in (None, 0):
+                print(f"bench: {name} ended with {end.code}", file=sys.stderr)
+                failed.append(name)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
