@@ -393,10 +393,15 @@ def _end_pool(pool, before: set) -> None:
     for process in ours:
         process.terminate()
     pool.shutdown(wait=False, cancel_futures=True)
-    # the pool's manager may have started a worker meanwhile: end what is left
+    # the pool's manager may have started a worker meanwhile, and a worker
+    # still starting runs the parent's handlers (or ignores SIGTERM where the
+    # parent does) until its initializer ran: what outlives SIGTERM gets SIGKILL
     for process in ours | (set(multiprocessing.active_children()) - before):
         process.terminate()
-        process.join(timeout=5.0)
+        process.join(timeout=1.0)
+        if process.is_alive():
+            process.kill()
+            process.join(timeout=5.0)
 
 
 # ---------------------------------------------------------------- files
