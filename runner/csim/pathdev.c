@@ -58,6 +58,24 @@ static int cursor_take(cursor *c, int64_t *position) {
     return cursor_load(c);
 }
 
+/* metrics.staircase_vertices: the next vertex, while either span has pulses
+   left: the earliest pulse (X first on a tie), then every further pulse of X
+   and then of Y at that same instant; *taken says how many pulses it took. */
+static int next_vertex(cursor *x, cursor *y, int64_t *x_pos, int64_t *y_pos, int64_t *taken) {
+    int take_x = y->left <= 0 || (x->left > 0 && x->t <= y->t);
+    double t = take_x ? x->t : y->t;
+    *taken = 1;
+    if (cursor_take(take_x ? x : y, take_x ? x_pos : y_pos))
+        return -1;
+    for (; x->left > 0 && x->t <= t; (*taken)++)
+        if (cursor_take(x, x_pos))
+            return -1;
+    for (; y->left > 0 && y->t <= t; (*taken)++)
+        if (cursor_take(y, y_pos))
+            return -1;
+    return 0;
+}
+
 PA_API int pa_path_deviation(const pa_span *xs, const pa_span *ys, double cx, double cy, double r,
                              double steps_per_m, double out[2]) {
     cursor x, y;
@@ -66,17 +84,9 @@ PA_API int pa_path_deviation(const pa_span *xs, const pa_span *ys, double cx, do
     int64_t x_pos = xs->position, y_pos = ys->position;
     double largest = 0.0, total = 0.0;
     while (x.left > 0 || y.left > 0) {
-        int take_x = y.left <= 0 || (x.left > 0 && x.t <= y.t);
-        double t = take_x ? x.t : y.t;
-        int64_t taken = 1;
-        if (cursor_take(take_x ? &x : &y, take_x ? &x_pos : &y_pos))
+        int64_t taken;
+        if (next_vertex(&x, &y, &x_pos, &y_pos, &taken))
             return -1;
-        for (; x.left > 0 && x.t <= t; taken++)
-            if (cursor_take(&x, &x_pos))
-                return -1;
-        for (; y.left > 0 && y.t <= t; taken++)
-            if (cursor_take(&y, &y_pos))
-                return -1;
         double dx = (double)x_pos / steps_per_m - cx;
         double dy = (double)y_pos / steps_per_m - cy;
         double d = fabs(sqrt(dx * dx + dy * dy) - r);
@@ -142,17 +152,9 @@ PA_API int pa_blended_deviation(const pa_span *xs, const pa_span *ys, const pa_p
     int64_t lowest = 0;
     int first = 1;
     while (x.left > 0 || y.left > 0) {
-        int take_x = y.left <= 0 || (x.left > 0 && x.t <= y.t);
-        double t = take_x ? x.t : y.t;
-        int64_t taken = 1;
-        if (cursor_take(take_x ? &x : &y, take_x ? &x_pos : &y_pos))
+        int64_t taken;
+        if (next_vertex(&x, &y, &x_pos, &y_pos, &taken))
             return -1;
-        for (; x.left > 0 && x.t <= t; taken++)
-            if (cursor_take(&x, &x_pos))
-                return -1;
-        for (; y.left > 0 && y.t <= t; taken++)
-            if (cursor_take(&y, &y_pos))
-                return -1;
         double d = path_distance(path, (double)x_pos / steps_per_m, (double)y_pos / steps_per_m);
         if (d > largest)
             largest = d;

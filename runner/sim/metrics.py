@@ -442,18 +442,16 @@ PathKernel = Callable[[AxisPulses, Span, AxisPulses, Span, tuple[float, float, f
                       tuple[float, float]]
 
 
-def path_deviation(x: AxisPulses, xs: Span, y: AxisPulses, ys: Span,
-                   circle: tuple[float, float, float], steps_per_m: float) -> tuple[float, float]:
-    """(largest distance, sum of squared distances) of the staircase path's
-    vertices from the circle ``(cx, cy, r)``: the reference implementation of
-    the definition in the module docstring; pathdev.c mirrors it line by line."""
-    cx, cy, r = circle
+def staircase_vertices(x: AxisPulses, xs: Span, y: AxisPulses, ys: Span) -> Iterator[tuple[int, int, int]]:
+    """The vertices of the staircase path of two spans (module docstring,
+    "Path deviation", rule 2): the earliest pulse (X first on a tie), then
+    every further pulse of X and then of Y at that same instant; each vertex
+    as (X, Y, pulses it took), in steps.  pathdev.c's next_vertex mirrors it."""
     px, py = x.pulses(xs), y.pulses(ys)
     x_left, y_left = xs.count, ys.count
     x_pos, y_pos = xs.position, ys.position
     tx, sx = next(px) if x_left else (0.0, 0)
     ty, sy = next(py) if y_left else (0.0, 0)
-    largest = total = 0.0
     while x_left or y_left:
         take_x = not y_left or (x_left and tx <= ty)
         t = tx if take_x else ty
@@ -481,6 +479,17 @@ def path_deviation(x: AxisPulses, xs: Span, y: AxisPulses, ys: Span,
             taken += 1
             if y_left:
                 ty, sy = next(py)
+        yield x_pos, y_pos, taken
+
+
+def path_deviation(x: AxisPulses, xs: Span, y: AxisPulses, ys: Span,
+                   circle: tuple[float, float, float], steps_per_m: float) -> tuple[float, float]:
+    """(largest distance, sum of squared distances) of the staircase path's
+    vertices from the circle ``(cx, cy, r)``: the reference implementation of
+    the definition in the module docstring; pathdev.c mirrors it line by line."""
+    cx, cy, r = circle
+    largest = total = 0.0
+    for x_pos, y_pos, taken in staircase_vertices(x, xs, y, ys):
         dx = x_pos / steps_per_m - cx
         dy = y_pos / steps_per_m - cy
         d = abs(math.sqrt(dx * dx + dy * dy) - r)
@@ -589,39 +598,9 @@ def blended_deviation(x: AxisPulses, xs: Span, y: AxisPulses, ys: Span, path: Pl
     and 5-7; pathdev.c's pa_blended_deviation mirrors it line by line.
     Needs at least one vertex."""
     mouth, apex, column = corridor.mouth_steps, corridor.apex_steps, corridor.column_steps
-    px, py = x.pulses(xs), y.pulses(ys)
-    x_left, y_left = xs.count, ys.count
-    x_pos, y_pos = xs.position, ys.position
-    tx, sx = next(px) if x_left else (0.0, 0)
-    ty, sy = next(py) if y_left else (0.0, 0)
     largest = total = 0.0
     least = None
-    while x_left or y_left:
-        take_x = not y_left or (x_left and tx <= ty)
-        t = tx if take_x else ty
-        if take_x:
-            x_pos += sx
-            x_left -= 1
-            if x_left:
-                tx, sx = next(px)
-        else:
-            y_pos += sy
-            y_left -= 1
-            if y_left:
-                ty, sy = next(py)
-        taken = 1
-        while x_left and tx <= t:
-            x_pos += sx
-            x_left -= 1
-            taken += 1
-            if x_left:
-                tx, sx = next(px)
-        while y_left and ty <= t:
-            y_pos += sy
-            y_left -= 1
-            taken += 1
-            if y_left:
-                ty, sy = next(py)
+    for x_pos, y_pos, taken in staircase_vertices(x, xs, y, ys):
         d = path_distance(path, x_pos / steps_per_m, y_pos / steps_per_m)
         if d > largest:
             largest = d
