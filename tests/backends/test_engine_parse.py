@@ -278,8 +278,17 @@ def test_an_interrupt_ends_the_workers_and_goes_on(monkeypatch):
     assert set(multiprocessing.active_children()) <= before      # its workers ended and reaped
 
 
+def _acts(signum, frame) -> None:
+    """A handler like pickarm's (runner.signals), which a worker must not run."""
+    raise SystemExit(128 + signum)
+
+
 def _dispositions(queue, ignore_sigint: bool) -> None:
     import signal
+    # the parent's dispositions as pickarm leaves them, whatever this test
+    # process inherited (a background job's SIGINT is ignored, nohup's SIGHUP)
+    for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(s, _acts)
     if ignore_sigint:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     parse._quiet_worker()
