@@ -28,6 +28,14 @@ def pickarm_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "runner.cli.main"]
 
 
+def write_section(section: str, start: str, end: str) -> None:
+    """Put ``section`` between its markers in docs/benchmarks.md, atomically."""
+    from codegen.files import write_atomic
+
+    old = BENCH_FILE.read_text(encoding="utf-8") if BENCH_FILE.exists() else ""
+    write_atomic(BENCH_FILE, replace_section(old, section, start, end))
+
+
 def replace_section(text: str, section: str, start: str, end: str) -> str:
     """``text`` with the part between the ``start`` and ``end`` markers replaced
     by ``section`` (which carries the markers), appended if absent."""

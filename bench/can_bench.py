@@ -33,7 +33,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, pickarm_command, replace_section  # noqa: E402
+from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
 
 START = "<!-- can-bench:start -->"
 END = "<!-- can-bench:end -->"
@@ -130,8 +130,7 @@ def run() -> str:
 def main() -> int:
     section = run()
     sys.stdout.write(section)
-    text = BENCH_FILE.read_text(encoding="utf-8") if BENCH_FILE.exists() else ""
-    BENCH_FILE.write_text(replace_section(text, section, START, END), encoding="utf-8")
+    write_section(section, START, END)
     return 0
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, pickarm_command, replace_section  # noqa: E402
+from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
 
 START = "<!-- dynamic-bench:start -->"
 END = "<!-- dynamic-bench:end -->"
@@ -201,12 +201,9 @@ def run() -> str:
 
 
 def main() -> int:
-    from codegen.files import write_atomic
-
     section = run()
     print(section, end="")
-    old = BENCH_FILE.read_text(encoding="utf-8") if BENCH_FILE.exists() else ""
-    write_atomic(BENCH_FILE, replace_section(old, section, START, END))
+    write_section(section, START, END)
     return 0
 
 

@@ -40,7 +40,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, pickarm_command, replace_section  # noqa: E402
+from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
 
 START = "<!-- first-run-bench:start -->"
 END = "<!-- first-run-bench:end -->"
@@ -278,8 +278,7 @@ def main() -> int:
     section = report(parse_fig, sim_fig, stage_fig, clones, args.runs)
     print(section)
     if not args.no_write:
-        text = BENCH_FILE.read_text(encoding="utf-8") if BENCH_FILE.exists() else ""
-        BENCH_FILE.write_text(replace_section(text, section, START, END), encoding="utf-8")
+        write_section(section, START, END)
     return 0
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, replace_section  # noqa: E402
+from benchdoc import cpu_model, write_section  # noqa: E402
 
 START = "<!-- motor-bench:start -->"
 END = "<!-- motor-bench:end -->"
@@ -151,8 +151,7 @@ def main() -> int:
                case_table(1, "hysteresis"), case_idle()]
     text = section(results, two_row_simulated_s())
     print(text)
-    BENCH_FILE.write_text(replace_section(BENCH_FILE.read_text(encoding="utf-8"), text, START, END),
-                          encoding="utf-8")
+    write_section(text, START, END)
     return 0
 
 

@@ -34,10 +34,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, pickarm_command, replace_section  # noqa: E402
+from benchdoc import BENCH_FILE, cpu_model, pickarm_command, write_section  # noqa: E402
 
 from codegen.config import config_with, load_config  # noqa: E402
-from codegen.files import write_atomic  # noqa: E402
 from codegen.plan.planner import plan  # noqa: E402
 
 START = "<!-- plan-bench:start -->"
@@ -130,15 +129,10 @@ def main(argv: list[str] | None = None) -> int:
     section = run(max(1, args.runs))
     print(section, end="")
     if not args.no_write:
-        old = BENCH_FILE.read_text(encoding="utf-8") if BENCH_FILE.exists() else ""
-        write_atomic(BENCH_FILE, replace_section(old, section, START, END))
+        write_section(section, START, END)
         print(f"wrote {BENCH_FILE.relative_to(REPO)}")
     return 0
 
 
 if __name__ == "__main__":
-    # bench/run.py runs this file with runpy: exit only on failure, so that the
-    # benchmarks after this one still run.
-    status = main()
-    if status:
-        sys.exit(status)
+    sys.exit(main())

@@ -50,10 +50,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, replace_section  # noqa: E402
+from benchdoc import BENCH_FILE, cpu_model, write_section  # noqa: E402
 
 from codegen.config import load_config  # noqa: E402
-from codegen.files import write_atomic  # noqa: E402
 from codegen.plan.blended import BlendedInput, calculate, plan_move  # noqa: E402
 
 START = "<!-- ruckig-bench:start -->"
@@ -192,14 +191,10 @@ def main(argv: list[str] | None = None) -> int:
     section = run(max(1, args.repeats))
     print(section, end="")
     if not args.no_write:
-        old = BENCH_FILE.read_text(encoding="utf-8") if BENCH_FILE.exists() else ""
-        write_atomic(BENCH_FILE, replace_section(old, section, START, END))
+        write_section(section, START, END)
         print(f"wrote {BENCH_FILE.relative_to(REPO)}")
     return 0
 
 
 if __name__ == "__main__":
-    # bench/run.py runs this file with runpy: exit only on failure
-    status = main()
-    if status:
-        sys.exit(status)
+    sys.exit(main())

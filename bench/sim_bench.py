@@ -39,7 +39,7 @@ T_START = time.perf_counter()                    # --stages: imports are timed f
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, pickarm_command, replace_section  # noqa: E402
+from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
 
 START = "<!-- sim-bench:start -->"
 END = "<!-- sim-bench:end -->"
@@ -473,13 +473,9 @@ def main() -> int:
     if len(sys.argv) == 3 and sys.argv[1] == "--stages":
         print(json.dumps(stages(Path(sys.argv[2]))))
         return 0
-    from codegen.files import write_atomic
-
     section = run()
     print(section, end="")
-    path = BENCH_FILE
-    old = path.read_text(encoding="utf-8") if path.exists() else ""
-    write_atomic(path, replace_section(old, section, START, END))
+    write_section(section, START, END)
     return 0
 
 

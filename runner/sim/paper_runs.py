@@ -241,11 +241,11 @@ def table8_model(config) -> list[Table8Point]:
     and Y models from the tray mouth above the pick point: the rotors' and
     the command's Y deviation from the planned circle where each first
     reaches a Table 8 X."""
-    from runner.sim.metrics import TABLE8_X_M
     from codegen.plan.planner import plan
     from runner.plant.dynamic import motor_params
     from runner.plant.motor_metrics import deviation_at_x
     from runner.plant.records import GantryParams
+    from runner.sim.metrics import TABLE8_X_M
 
     planned = plan(config)
     arc, circle = planned.tables.arc1, planned.trajectory1.circle
