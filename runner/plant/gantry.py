@@ -48,6 +48,10 @@ _AUX = itemgetter(*names(PLANT_AUX_OUTPUTS))
 class Gantry(Plant):
     """Two pulse outputs on ball screws, limit switches, gripper, tray drive."""
 
+    #: The motor models of X and Y for the C twin (runner.csim.CGantry): none,
+    #: a step per pulse; the dynamic gantry has its two.
+    motor_params = None
+
     def __init__(self, params: GantryParams, faults: tuple[Fault, ...] = (), log_pulses: bool = True):
         self.params = params
         hx, hy = params.home_steps()

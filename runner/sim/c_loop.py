@@ -106,7 +106,7 @@ def try_run(backend, plant: Gantry, operator: Operator, scan_time_s: float, cap_
             raise PickarmError(f"scan loop c: {reason}")
         return None
     native = backend.native_scan()
-    gantry = CGantry(plant.params, plant.faults, lib, motors=getattr(plant, "motor_params", None))
+    gantry = c_twin(plant, lib)
     try:
         loop = CLoop(gantry, native.scan, native.inputs, native.outputs,
                      [native.signals[name][1] for name in names(LOOP_INPUTS)],
@@ -163,9 +163,15 @@ def dynamic_twin(plant) -> CGantry | None:
     if not _is_dynamic(plant) or plant.has_run or len(plant.faults) > MAX_FAULTS:
         return None
     try:
-        return CGantry(plant.params, plant.faults, motors=plant.motor_params)
+        return c_twin(plant)
     except PickarmError:
         return None
+
+
+def c_twin(plant: Gantry, lib=None) -> CGantry:
+    """The C twin of ``plant`` (either gantry) at power-up: its machine, its
+    faults and its motors."""
+    return CGantry(plant.params, plant.faults, lib, motors=plant.motor_params)
 
 
 def _scan(loop: CLoop, operator: Operator, dt: float, cap_s: float, progress,

@@ -24,7 +24,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from codegen.errors import PickarmError
 from codegen.table import AxisTable, MoveTable, Segment
 from runner import csim
 from runner.plant.records import PulseTrainLog
@@ -427,14 +426,9 @@ def test_first_reaching_equals_a_scan_of_every_pulse(log, start, data):
 # ---------------------------------------------------------------- the kernels
 
 @pytest.fixture(scope="module")
-def c_kernel():
+def c_kernel(csim_lib):
     """The C kernel of runner/csim's library (gcc only, no matiec needed)."""
-    kernel = csim.path_kernel()
-    if kernel is None:
-        with pytest.raises(PickarmError) as why:
-            csim.get_lib()
-        pytest.skip(f"runner/csim cannot be built here: {why.value}")
-    return kernel
+    return csim.path_kernel()
 
 
 @st.composite
@@ -501,13 +495,8 @@ def test_c_kernel_refuses_a_span_outside_its_log(c_kernel):
 # ---------------------------------------------------------------- the blended kernel
 
 @pytest.fixture(scope="module")
-def c_blended():
-    kernel = csim.blended_kernel()
-    if kernel is None:
-        with pytest.raises(PickarmError) as why:
-            csim.get_lib()
-        pytest.skip(f"runner/csim cannot be built here: {why.value}")
-    return kernel
+def c_blended(csim_lib):
+    return csim.blended_kernel()
 
 
 @st.composite
