@@ -15,11 +15,9 @@ from pathlib import Path
 from codegen.errors import PickarmError
 from runner.can import DBC_PATH
 
-#: The host's command frame and the node names of the DBC.
+#: The host's command frame and the PLC's node name in the DBC.
 COMMAND = "PA_Command"
-PLC_NODE, HOST_NODE = "PLC", "HOST"
-#: The frames a replay must reproduce exactly: the status of the run.
-STATUS_FRAMES = ("PA_Status", "PA_Position")
+PLC_NODE = "PLC"
 #: The event frame sent once in the scan a fault latches.
 FAULT_EVENT = "PA_FaultEvent"
 #: Signals the CAN stack fills (rolling counters of the stack's own frames).

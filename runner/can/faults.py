@@ -184,7 +184,3 @@ class Injector:
                 self._note(f, k)
                 return True
         return False
-
-    @property
-    def drive_faults(self) -> bool:
-        return any(f.kind == "drive_hb" for f in self.faults)

@@ -66,10 +66,9 @@ class ReplayHost:
     """The command frames of a recorded trace (``frames``: (scan, arbitration
     id, extended, data) in time order)."""
 
-    def __init__(self, frames: list[tuple[int, int, bool, bytes]], last_scan: int, source: str) -> None:
+    def __init__(self, frames: list[tuple[int, int, bool, bytes]], last_scan: int) -> None:
         self.frames = frames
         self.last_scan = last_scan
-        self.source = source
         self._i = 0
 
     @classmethod
@@ -92,7 +91,7 @@ class ReplayHost:
         if not frames:
             raise PickarmError(f"{path}: no {COMMAND} frame (0x{command_id:08X}) to replay")
         last = scan_at(messages[-1].timestamp - t0, dt)
-        return cls(frames, last, str(path))
+        return cls(frames, last)
 
     def due(self, k: int) -> list[tuple[int, bool, bytes]]:
         """The frames to send at scan ``k``."""

@@ -440,7 +440,7 @@ static int64_t rotor_count(const pa_gantry *g, int axis) {
     return (int64_t)floor((s.theta - g->theta0[axis]) * k + 0.5);
 }
 
-/* Gantry _inputs (DynamicGantry _inputs in dynamic mode): the plant's PLC inputs at t. */
+/* Gantry._inputs (over DynamicGantry._positions and _encoder_count in dynamic mode): the plant's PLC inputs at t. */
 PA_API void pa_gantry_inputs(pa_gantry *g, double t, pa_plant_inputs *in) {
     int dynamic = g->params.dynamic;
     double xp = dynamic ? rotor_pulses(g, 0) : (double)g->x.position;

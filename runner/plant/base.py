@@ -37,3 +37,11 @@ class Plant(ABC):
         """What the runner reads of the plant after a run: a plain record
         sharing nothing with the model (the gantry's:
         :class:`runner.plant.records.GantryState`)."""
+
+    def summary(self) -> dict | None:
+        """What the plant's own drives did, for the run's report (the CiA 402
+        drives' bus); None for a plant without drives of its own."""
+        return None
+
+    def close(self) -> None:
+        """Release what the plant holds open (a bus); nothing by default."""

@@ -75,7 +75,7 @@ def steps_lost(trace, t_settled: float | None = None, window_s: float = 0.005) -
     if not idx:
         raise ValueError("steps_lost: no samples in the settling window")
     raw = sum(trace.cmd[i] - trace.pos[i] for i in idx) / len(idx)
-    return StepLoss(raw, CYCLE_FULL_STEPS * round(raw / CYCLE_FULL_STEPS))
+    return StepLoss(raw, whole_cycles(raw))
 
 
 def overshoot_full_steps(trace, t_stop: float, direction: int) -> float:

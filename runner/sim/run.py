@@ -94,9 +94,12 @@ def scan_loop(loop: str, backend: PlcBackend, plant: Plant, operator: Operator, 
         record = c_loop.try_run(backend, plant, operator, scan_time_s, cap_s, progress,
                                 required=loop == "c", link=link)
     if record is None:
-        if loop == "auto":
-            plant = c_loop.dynamic_twin(plant) or plant
-        record = run_loop(backend, plant, operator, scan_time_s, cap_s, trace, progress, link)
+        twin = c_loop.dynamic_twin(plant) if loop == "auto" else None
+        try:
+            record = run_loop(backend, twin or plant, operator, scan_time_s, cap_s, trace, progress, link)
+        finally:
+            if twin is not None:
+                twin.close()
     return record
 
 
@@ -350,20 +353,18 @@ def simulate(config, options: SimOptions, *, sim_plan: SimPlan | None = None,
     finally:
         if bar is not None:
             bar.close()
-        if plant is not None and hasattr(plant, "close"):
+        if plant is not None:
             plant.close()
     trace_path = trace.close() if trace is not None else None
-    can = None
     if link is not None and link.replay_last_scan is not None and record.stop_reason == "time cap" \
             and record.scans > link.replay_last_scan:
         record.stop_reason = "replayed"          # the recording's end, where a replay ends
+    drives = plant.summary()
+    can = link.summary() if link is not None else ({} if drives is not None else None)
+    if drives is not None:
+        can["drives"] = drives
     if link is not None:
-        can = link.summary()
-        if hasattr(plant, "summary"):
-            can["drives"] = plant.summary()
         can["trace"] = link.close()
-    elif hasattr(plant, "summary"):
-        can = {"drives": plant.summary()}
     result = measure(backend.name, rows, dt, record, metrics_reference(sim_plan), trace_path,
                      csim.path_kernel(), csim.blended_kernel(), config=config)
     result.can = can

@@ -14,8 +14,8 @@ and EMCY; the drive's behaviour is ours:
 - at each SYNC it takes the position actual value from the plant
   (:mod:`runner.plant`, kinematic or dynamic: whatever the motor did) and
   the following error actual value, demand minus actual, which TPDO2
-  reports every 10th SYNC (its transmission type) and at the SYNC the motor
-  comes to a stand; beyond the following error window (0x6065) the drive
+  reports every 10th SYNC (its transmission type); beyond the following
+  error window (0x6065) the drive
   sends TPDO2 and EMCY 0x8611 at once and goes to FAULT, its output off,
   until a fault reset (controlword bit 7);
 - halt (controlword bit 8): the demand stops at once where the step output
@@ -89,7 +89,6 @@ class EmulatedDrive:
         self.target = 0            # where it goes by the next
         self.sync_period_s = 0.002
         self.following = 0
-        self.emcy_sent = 0
         self._statusword = None
         self.node.rpdo.read(from_od=True)
         self.node.tpdo.read(from_od=True)
@@ -98,7 +97,6 @@ class EmulatedDrive:
         self._target_struct = pdo_struct(self._target_pdo)
         self._actual_struct = pdo_struct(self._actual_pdo)
         self._syncs = 0
-        self._stood = True
         self.node.rpdo[1].add_callback(self._on_control)
         self.node.add_write_callback(self._on_sdo_write)
         network.subscribe(0x80, self._on_sync)
@@ -188,16 +186,13 @@ class EmulatedDrive:
         # TPDO2 (position actual, following error actual) in its mapping's layout, every
         # n-th SYNC (its transmission type n); and at once with a following error
         fault = enabled and abs(self.following) > self.window
-        stopped = self.demand == self.target and not self._stood
-        self._stood = self.demand == self.target
-        if self._syncs % self._actual_pdo.trans_type == 0 or fault or stopped:
+        if self._syncs % self._actual_pdo.trans_type == 0 or fault:
             self._actual_pdo.data = bytearray(self._actual_struct.pack(actual, self.following))
             self._actual_pdo.transmit()
         self._syncs += 1
         if fault:
             self.state = "FAULT"
             self.node.emcy.send(EMCY_FOLLOWING_ERROR, 0x20, self.following.to_bytes(4, "little", signed=True))
-            self.emcy_sent += 1
             self._publish()
             return
         if enabled and not self.halted:

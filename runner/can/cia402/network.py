@@ -149,10 +149,6 @@ class DriveBus:
                 task.next_s += task.period
         self.tasks = [task for task in self.tasks if not task.stopped]
 
-    def next_periodic_s(self) -> float | None:
-        times = [task.next_s for task in self.tasks if not task.stopped]
-        return min(times) if times else None
-
     def close(self) -> None:
         shutdown_all(self._buses)
         self._buses = []

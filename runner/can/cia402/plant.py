@@ -239,3 +239,4 @@ class Cia402Plant(Plant):
 
     def close(self) -> None:
         self.bus.close()
+        self.inner.close()
