@@ -1,5 +1,6 @@
-"""The engine's parse (runner/backends/engine/parse.py): per-POU trees joined
-into blark's whole-file result, parsed in parallel, through verified caches.
+"""The engine's parse (runner/backends/engine/parse.py): per-POU trees, by the
+dialect's grammar (runner/backends/engine/dialect.py) or else by blark's in
+parallel, joined into blark's whole-file result, through verified caches.
 
 The reference everywhere is blark's own whole-file parse,
 ``blark.parse_source_code(text).transform()``, after the pickle round trip
@@ -122,9 +123,11 @@ def every_file(tmp_path_factory):
 
 
 @pytest.mark.slow
-def test_the_parallel_per_pou_parse_equals_blark_on_every_file(every_file, monkeypatch):
+def test_the_per_pou_parse_equals_blark_on_every_file(every_file, monkeypatch):
     items, reference, home, results, stats = every_file
-    assert stats.processes == 2 and not stats.fallback and stats.parsed > len(items)
+    # every declaration of the project is in the dialect: none left for blark
+    assert stats.parsed > len(items) and stats.dialect == stats.parsed
+    assert stats.processes == 1 and not stats.fallback
     for (name, _), (ours, hit), ref in zip(items, results, reference):
         assert not hit
         assert_same(ours, ref, name)
@@ -245,8 +248,9 @@ def test_a_pou_entry_is_keyed_by_its_own_text_and_blarks_version(monkeypatch):
 
 # ---------------------------------------------------------------- the pool
 
-#: Enough text for a pool (parse.PARALLEL_MIN_CHARS), little to parse.
-SOME = [f"TYPE T{k} : ARRAY[1..{k + 1}] OF INT; END_TYPE\n" + "(* pad *)\n" * 60 for k in range(4)]
+#: Enough text for a pool (parse.PARALLEL_MIN_CHARS), little to parse, and
+#: outside the dialect (a simple type declaration), so blark's grammar parses it.
+SOME = [f"TYPE T{k} : DINT := {k}; END_TYPE\n" + "(* pad *)\n" * 60 for k in range(4)]
 
 
 def _serial(texts):
@@ -475,3 +479,236 @@ def test_an_entry_is_checked_before_it_is_unpickled(xdg, monkeypatch):
     monkeypatch.setattr(parse.pickle, "loads", lambda b: loads.append(b) or real_loads(b))
     ((_, hit),) = parse.parse_files(TWO_FILES[:1])
     assert not hit and evil not in loads
+
+
+# ---------------------------------------------------------------- the dialect's grammar
+
+
+def _declarations(text: str) -> list[str]:
+    from blark import util
+
+    return [d.text for d in parse.split_declarations(util.find_and_clean_comments(text)[1])]
+
+
+def _blark_tree(text: str):
+    return pickle.loads(pickle.dumps(parse.parse_tree(text)))
+
+
+def _named(tree):
+    """``tree`` with each rule name as what it is to a transformer (its kind
+    and text): lark's rule-name tokens carry their place in the grammar file,
+    which is not blark's."""
+    for subtree in tree.iter_subtrees():
+        subtree.data = (
+            type(subtree.data).__name__,
+            getattr(subtree.data, "type", None),
+            str(subtree.data),
+        )
+    return tree
+
+
+#: Declarations in the dialect that the project's files do not all show:
+#: every statement, operator, literal and block kind the grammar takes.
+IN_DIALECT = {
+    "a function: in-out, every operator, literal and loop": """FUNCTION F_Mix : REAL
+VAR_INPUT
+    a, b : INT := 16#7F;
+    r : REAL := 1.5e-3;
+END_VAR
+VAR_IN_OUT
+    acc : DINT;
+END_VAR
+VAR
+    t : TIME := T#1s_500ms;
+    u : TIME := T#-5s;
+    k : UDINT;
+END_VAR
+acc := acc + INT_TO_DINT(a MOD b) * 2 - (3 / 1);
+IF NOT (a > b) AND (a <= 10) OR (b >= -1) XOR (a <> b) THEN
+    F_Mix := -2.5 + r;
+ELSIF a = b THEN
+    F_Mix := 1_000.5;
+ELSIF a < b THEN
+    F_Mix := 0.0;
+ELSE
+    F_Mix := -r;
+END_IF;
+WHILE k < 10 DO
+    k := k + 1;
+    IF k = 5 THEN EXIT; END_IF;
+END_WHILE;
+FOR k := 1 TO 10 BY 2 DO
+    acc := acc - 1;
+END_FOR;
+FOR k := 10 TO 1 DO
+    acc := acc * -1;
+END_FOR
+REPEAT
+    k := k - 1;
+UNTIL k = 0
+END_REPEAT;
+IF acc > 0 THEN RETURN; END_IF;
+F_Mix := 2 * -1.5;
+END_FUNCTION
+""",
+    "a function block: every block kind, calls, fields, cases": """FUNCTION_BLOCK FB_Mix
+VAR_INPUT
+    Execute : BOOL;
+    Target : DINT := -100;
+END_VAR
+VAR_OUTPUT
+    Done : BOOL;
+END_VAR
+VAR_IN_OUT
+    Axis : T_Axis;
+END_VAR
+VAR CONSTANT
+    LIMIT : DINT := 1000;
+END_VAR
+VAR
+    State : E_State := S_IDLE;
+    Timer : TON;
+    Rows : T_Rows;
+END_VAR
+VAR_TEMP
+    i : INT;
+END_VAR
+Timer(IN := Execute, PT := T#5ms);
+CASE State OF
+    S_IDLE, S_WAIT:
+        IF Execute THEN State := S_BUSY; END_IF;
+    S_BUSY:
+        Axis.Pos := Axis.Pos + 1;
+        Rows.Cell[i, 2].Done := TRUE;
+        F_Log(Axis.Pos);
+    1, 2:
+        Done := FALSE;
+    3:
+    ELSE
+        Done := FALSE;
+END_CASE;
+Done := Timer.Q;
+END_FUNCTION_BLOCK
+""",
+    "a program with located variables": """PROGRAM P_Io
+VAR
+    Start AT %IX0.0 : BOOL;
+    Speed AT %QD100 : DINT := 0;
+    W1 AT %IW2 : WORD;
+END_VAR
+VAR
+    Fb : FB_Mix;
+END_VAR
+Fb(Execute := Start);
+Speed := Fb.Target;
+END_PROGRAM
+""",
+    "a structure": """TYPE
+    T_Axis : STRUCT
+        Pos, Vel : DINT;
+        Hz : REAL := 0.5;
+        Ok : BOOL;
+    END_STRUCT;
+END_TYPE
+""",
+    "an enumeration": "TYPE E_State : (S_IDLE, S_WAIT, S_BUSY); END_TYPE\n",
+    "an array type of two dimensions": "TYPE T_Grid : ARRAY[0..3, 1..16] OF REAL; END_TYPE\n",
+    "comments everywhere": (
+        "(* head (* nested *) *)\nFUNCTION F (* a *) : INT\nVAR_INPUT x (* b *) : INT; END_VAR\n"
+        "F := x (* c *) + 1;\nEND_FUNCTION\n"
+    ),
+    "CRLF line ends": "FUNCTION F : INT\r\nVAR_INPUT x : INT; END_VAR\r\nF := x + 1;\r\nEND_FUNCTION\r\n",
+}
+
+
+@pytest.mark.parametrize("name", IN_DIALECT)
+def test_the_dialect_makes_blarks_tree(name):
+    from runner.backends.engine import dialect
+
+    for text in _declarations(IN_DIALECT[name]):
+        ours = pickle.loads(pickle.dumps(dialect.parse_tree(text)))
+        diff = differences(_named(_blark_tree(text)), _named(ours))
+        assert not diff, f"{name}: " + "; ".join(diff)
+
+
+@pytest.mark.parametrize("name", IN_DIALECT)
+def test_a_file_in_the_dialect_gets_blarks_result(xdg, name):
+    import blark
+
+    text = IN_DIALECT[name]
+    stats = parse.ParseStats()
+    ((ours, _),) = parse.parse_files([("t.st", text)], stats=stats)
+    assert stats.dialect == stats.parsed == len(_declarations(text))
+    reference = pickle.loads(pickle.dumps(blark.parse_source_code(text, fn="t.st").transform()))
+    assert_same(ours, reference, name)
+
+
+def _in_a_function(body: str, inputs: str = "x : INT; b : BOOL; i : INT;") -> str:
+    return f"FUNCTION F : INT\nVAR_INPUT {inputs} END_VAR\n{body}\nEND_FUNCTION\n"
+
+
+#: ST that blark parses and the dialect's grammar must refuse: outside the
+#: dialect, or read by blark in a way that the dialect's rules would not give.
+OUTSIDE = {
+    # blark reads the label as the boolean literal; a plain name here would be
+    # an enumerated value, so TRUE is no name to the dialect
+    "TRUE as a case label": _in_a_function("CASE b OF TRUE: x := 1; END_CASE;"),
+    # blark has an empty statement and ";"+ after a statement: two readings
+    "two semicolons after a statement": _in_a_function("x := 1;;"),
+    "two semicolons after END_IF": _in_a_function("IF b THEN x := 1; END_IF;;"),
+    "a typed case label": _in_a_function("CASE x OF E#A: x := 1; END_CASE;"),
+    "a pointer": _in_a_function("x := 1;", "p : POINTER TO INT;"),
+    "a string with a length": _in_a_function("x := 1;", "s : STRING(20);"),
+    "a line comment": _in_a_function("x := 1; // one"),
+    "a pragma": _in_a_function("{attribute 'hide'}\nx := 1;"),
+    "an array declared inline": _in_a_function("x := 1;", "a : ARRAY[0..1] OF INT;"),
+    "a chained assignment": _in_a_function("x := i := 1;"),
+    "a variable named like a type": _in_a_function("int := 1;", "int : INT;"),
+    "a dotted type name": _in_a_function("x := 1;", "y : Lib.T;"),
+    "an empty VAR block": (
+        "FUNCTION_BLOCK B\nVAR END_VAR\nVAR_INPUT x : INT; END_VAR\nx := 1;\nEND_FUNCTION_BLOCK\n"
+    ),
+}
+
+
+@pytest.mark.parametrize("name", OUTSIDE)
+def test_the_dialect_refuses_what_it_does_not_read_as_blark_does(xdg, name):
+    import blark
+    import lark
+
+    from runner.backends.engine import dialect
+
+    text = OUTSIDE[name]
+    (declaration,) = _declarations(text)
+    with pytest.raises(lark.exceptions.LarkError):
+        dialect.parse_tree(declaration)
+    stats = parse.ParseStats()
+    ((ours, _),) = parse.parse_files([("t.st", text)], stats=stats)  # blark's grammar, alone
+    assert stats.parsed == 1 and stats.dialect == 0
+    reference = pickle.loads(pickle.dumps(blark.parse_source_code(text, fn="t.st").transform()))
+    assert_same(ours, reference, name)
+
+
+def test_the_true_case_label_is_blarks_boolean():
+    """Why TRUE is refused as a name: blark's reading of it as a case label."""
+    (declaration,) = _declarations(OUTSIDE["TRUE as a case label"])
+    (label,) = _blark_tree(declaration).find_data("case_list")
+    assert [c.data for c in label.children] == ["true"]
+
+
+def test_a_file_of_both_kinds_parses_each_declaration_by_its_grammar(xdg):
+    import blark
+
+    text = IN_DIALECT["an enumeration"] + OUTSIDE["a pointer"] + IN_DIALECT["a structure"]
+    stats = parse.ParseStats()
+    ((ours, _),) = parse.parse_files([("t.st", text)], stats=stats)
+    assert (stats.parsed, stats.dialect) == (3, 2)
+    reference = pickle.loads(pickle.dumps(blark.parse_source_code(text, fn="t.st").transform()))
+    assert_same(ours, reference)
+
+
+def test_the_keys_hold_the_dialect_grammars_digest(monkeypatch):
+    text = "TYPE E : (A, B); END_TYPE\n"
+    keys = parse.pou_key(text), parse.cache_key(text)
+    monkeypatch.setattr(parse, "_grammar_digest", lambda: "another grammar")
+    assert parse.pou_key(text) != keys[0] and parse.cache_key(text) != keys[1]

@@ -1,8 +1,9 @@
-"""Parsing ST with blark, cached per file and per POU, cold parses in parallel.
+"""Parsing ST into blark's trees, cached per file and per POU: the project's
+own dialect by a fast grammar, anything else by blark's, in parallel.
 
 blark's Earley parser costs about a quarter of a millisecond per character of
-ST here (``docs/benchmarks.md``: some 11 s for ``plc/`` on one core), and no
-faster configuration of lark gives the same trees on blark's grammar.  So:
+ST here (``docs/benchmarks.md``: some 23 CPU s for ``plc/``), and no faster
+configuration of lark gives the same trees on blark's grammar.  So:
 
 - A file's transformed result (blark's ``SourceCode``, with line numbers) is
   kept under the key of its text (:func:`cache_key`) in
@@ -13,9 +14,13 @@ faster configuration of lark gives the same trees on blark's grammar.  So:
   the key of its own text in ``.../pickarm/blark-pou/``.  Only the
   declarations that are not there are parsed: editing one function block
   reparses that function block.
-- The declarations to parse go to a pool of processes, one per core, largest
-  first (:func:`parse_declarations`); where no pool can start (one core, a
-  forbidden fork) they are parsed here, one after another.
+- Each declaration to parse is first given to the grammar of the project's
+  own dialect (:mod:`runner.backends.engine.dialect`: blark's grammar
+  narrowed, LALR, some 200 times faster), which makes blark's tree of what it
+  accepts and refuses the rest.  What it refuses goes to blark's full grammar
+  in a pool of processes, one per core, largest first
+  (:func:`parse_declarations`); where no pool can start (one core, a
+  forbidden fork) it is parsed here, one after another.
 - Their trees are moved to their place in the file and joined into the tree
   blark makes of the whole file, which blark's own transformer turns into the
   ``SourceCode``: the result equals ``blark.parse_source_code(text).transform()``,
@@ -48,15 +53,17 @@ from codegen.errors import PickarmError
 from codegen.st.comments import blank_comments
 from runner import notice
 
-#: Bumped when what is stored changes shape.
-_FORMAT = "2"
+#: Bumped when what is stored changes shape or where it comes from (3: the
+#: trees of the dialect's grammar; the keys also hold that grammar's digest).
+_FORMAT = "3"
 FILE_MAGIC = "pickarm-blark-file"
 POU_MAGIC = "pickarm-blark-pou"
 #: The cache of :mod:`codegen.cache` holding the declarations' trees.
 POU_CACHE = "blark-pou"
 
-#: Below this many characters to parse, starting processes costs more than it
-#: saves (a pool starts in ~30 ms; blark parses ~4,000 characters a second).
+#: Below this many characters for blark's grammar, starting processes costs
+#: more than it saves (a pool starts in ~30 ms; blark parses ~4,000 characters
+#: a second).
 PARALLEL_MIN_CHARS = 2000
 #: From this many characters to parse (about a second on one core here) the
 #: parse is announced on stderr (:mod:`runner.notice`).
@@ -97,10 +104,21 @@ def _versions() -> str:
     return "\0".join(found)
 
 
+@functools.cache
+def _grammar_digest() -> str:
+    """SHA-256 of the dialect's grammar and renames: its trees are what the
+    entries hold."""
+    from runner.backends.engine import dialect
+
+    return hashlib.sha256(
+        f"{dialect.GRAMMAR}\0{sorted(dialect.RENAMED.items())}".encode()
+    ).hexdigest()
+
+
 def cache_key(text: str) -> str:
     """The key of a file's result: SHA-256 over the format, blark's and lark's
-    versions and the source text."""
-    h = hashlib.sha256(f"pickarm-engine-{_FORMAT}\0{_versions()}\0".encode())
+    versions, the dialect grammar's digest and the source text."""
+    h = hashlib.sha256(f"pickarm-engine-{_FORMAT}\0{_versions()}\0{_grammar_digest()}\0".encode())
     h.update(text.encode("utf-8"))
     return h.hexdigest()
 
@@ -108,7 +126,9 @@ def cache_key(text: str) -> str:
 def pou_key(text: str) -> str:
     """The key of one declaration's tree: as :func:`cache_key`, over the
     declaration's own text (as blark's comment pass leaves it)."""
-    h = hashlib.sha256(f"pickarm-engine-pou-{_FORMAT}\0{_versions()}\0".encode())
+    h = hashlib.sha256(
+        f"pickarm-engine-pou-{_FORMAT}\0{_versions()}\0{_grammar_digest()}\0".encode()
+    )
     h.update(text.encode("utf-8"))
     return h.hexdigest()
 
@@ -148,9 +168,21 @@ def parse_tree(text: str):
     return _parser().parse(text, start="iec_source")
 
 
+def _dialect_to_bytes(text: str) -> bytes | None:
+    """The pickled tree of one declaration by the dialect's grammar, or None
+    where that grammar refuses it."""
+    from runner.backends.engine import dialect
+
+    try:
+        tree = dialect.parse_tree(text)
+    except Exception:  # lark's errors: refused, blark's grammar decides
+        return None
+    return pickle.dumps(tree, protocol=pickle.HIGHEST_PROTOCOL)
+
+
 def _parse_to_bytes(text: str) -> bytes | None:
-    """A pool worker's job: the pickled tree of one declaration, or None if
-    it does not parse on its own."""
+    """A pool worker's job: the pickled tree of one declaration by blark's
+    grammar, or None if it does not parse on its own."""
     try:
         tree = parse_tree(text)
     except Exception:  # lark's errors; the whole file is parsed for the message
@@ -359,6 +391,8 @@ class ParseStats:
 
     #: Declarations parsed (not found in the cache).
     parsed: int = 0
+    #: Of them, those the dialect's grammar parsed (the rest went to blark's).
+    dialect: int = 0
     #: Processes that parsed them: 1 when this process did.
     processes: int = 1
     #: Why the pool was given up, if it was (its error).
@@ -371,15 +405,24 @@ def parse_declarations(
     texts: list[str], jobs: int | None = None, progress=None, stats: ParseStats | None = None
 ) -> list[bytes | None]:
     """The pickled tree of each text (None where it does not parse), in
-    order: in a pool of ``jobs`` processes (default: one per core) when there
-    is enough to parse, else here.  ``progress(n)`` is told each finished
-    text's length."""
+    order: by the dialect's grammar here, and what it refuses by blark's, in
+    a pool of ``jobs`` processes (default: one per core) when there is enough
+    of it, else here.  ``progress(n)`` is told each finished text's length."""
     stats = stats if stats is not None else ParseStats()
     jobs = available_cores() if jobs is None else max(1, jobs)
     results: list[bytes | None] = [None] * len(texts)
-    todo = sorted(range(len(texts)), key=lambda i: -len(texts[i]))  # largest first
-    workers = min(jobs, len(texts))
-    if workers > 1 and sum(map(len, texts)) >= PARALLEL_MIN_CHARS:
+    refused = []
+    for i, text in enumerate(texts):
+        results[i] = _dialect_to_bytes(text)
+        if results[i] is None:
+            refused.append(i)
+        else:
+            stats.dialect += 1
+            if progress is not None:
+                progress(len(text))
+    todo = sorted(refused, key=lambda i: -len(texts[i]))  # largest first
+    workers = min(jobs, len(todo))
+    if workers > 1 and sum(len(texts[i]) for i in todo) >= PARALLEL_MIN_CHARS:
         todo = _parse_in_pool(texts, todo, workers, results, progress, stats)
     for i in todo:
         results[i] = _parse_to_bytes(texts[i])
