@@ -618,6 +618,40 @@ END_TYPE
         "F := x (* c *) + 1;\nEND_FUNCTION\n"
     ),
     "CRLF line ends": "FUNCTION F : INT\r\nVAR_INPUT x : INT; END_VAR\r\nF := x + 1;\r\nEND_FUNCTION\r\n",
+    # texts with more than one reading in blark's grammar, where the dialect's
+    # reading must be the one blark chooses
+    "readings blark chooses among": """FUNCTION F : INT
+VAR_INPUT
+    x : INT; b : BOOL; w : WORD;
+    q : BOOL := 1; r : BOOL := TRUE; s : BYTE := 0;
+    d1 : TIME := T#1.5s; d2 : TIME := TIME#5ms; d3 : TIME := t#2m; d4 : TIME := T#1h2m3s4ms;
+END_VAR
+VAR_OUTPUT o : INT; END_VAR
+CASE w OF 16#FF: x := 1; 16#0, 1: x := 2; END_CASE;
+IF b THEN ELSE x := 1; END_IF;
+IF b THEN x := 1; ELSIF b THEN ELSE END_IF
+fb.m(x); x := fb.g(1) + a.b[2].c;
+b := NOT (NOT b) AND NOT x = 1 OR (x MOD 2 = 0);
+x := +1 + -x; x := 00; x := 1_0;
+if b then x := 1; elsif not b then x := 2; end_if;
+END_FUNCTION
+""",
+    "names as types, with and without a value": """TYPE T_S : STRUCT
+    s : E_State := S_IDLE;
+    a : T_Alias := 5;
+    b : T_Axis;
+END_STRUCT;
+END_TYPE
+FUNCTION_BLOCK B
+VAR RETAIN
+    a : T_Alias := 5;
+    s : E_State := S_IDLE;
+    c : T_Axis;
+END_VAR
+VAR_INPUT CONSTANT k : INT; END_VAR
+a := 1;
+END_FUNCTION_BLOCK
+""",
 }
 
 
@@ -641,6 +675,48 @@ def test_a_file_in_the_dialect_gets_blarks_result(xdg, name):
     assert stats.dialect == stats.parsed == len(_declarations(text))
     reference = pickle.loads(pickle.dumps(blark.parse_source_code(text, fn="t.st").transform()))
     assert_same(ours, reference, name)
+
+
+def _mutants(seeds: list[str], wanted: int, rng) -> list[str]:
+    """Texts made from ``seeds`` by deleting, doubling or replacing one token,
+    until ``wanted`` of them are in the dialect (the ones it refuses are
+    dropped)."""
+    from runner.backends.engine import dialect
+
+    token = re.compile(r"\w+|:=|<>|<=|>=|\.\.|\S")
+    found: list[str] = []
+    for _ in range(100 * wanted):
+        if len(found) == wanted:
+            break
+        seed = rng.choice(seeds)
+        spans = [m.span() for m in token.finditer(seed)]
+        (a, b), (c, d) = rng.choice(spans), rng.choice(spans)
+        how = rng.randrange(3)
+        middle = "" if how == 0 else f"{seed[a:b]} {seed[a:b]}" if how == 1 else seed[c:d]
+        text = seed[:a] + middle + seed[b:]
+        try:
+            dialect.parse_tree(text)
+        except Exception:
+            continue
+        found.append(text)
+    return found
+
+
+@pytest.mark.slow
+def test_what_the_dialect_accepts_of_mutated_texts_is_blarks_tree():
+    """Whatever the dialect's grammar accepts, blark's reads the same way:
+    one-token edits of the texts above (most of which it refuses)."""
+    import random
+
+    from runner.backends.engine import dialect
+
+    seeds = [d for text in IN_DIALECT.values() for d in _declarations(text) if "FUNCTION" in d]
+    mutants = _mutants(seeds, 40, random.Random(19))
+    assert len(mutants) == 40
+    for text in mutants:
+        ours = pickle.loads(pickle.dumps(dialect.parse_tree(text)))
+        diff = differences(_named(_blark_tree(text)), _named(ours))
+        assert not diff, f"{text!r}: " + "; ".join(diff)
 
 
 def _in_a_function(body: str, inputs: str = "x : INT; b : BOOL; i : INT;") -> str:
