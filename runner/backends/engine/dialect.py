@@ -13,8 +13,11 @@ proves it on every ``.st`` of the project and on synthetic declarations).
 
 What it leaves out is refused, never parsed differently: the caller
 (:mod:`runner.backends.engine.parse`) hands a refused declaration to blark's
-full grammar.  To keep every accepted text unambiguous in blark's grammar too
-(so that blark's choice among its readings cannot differ from this one):
+full grammar.  Where blark's grammar reads a text more than one way, this
+grammar either gives the reading blark chooses (a named type with a value:
+blark's ``simple_spec_init``; ``f(a := 1)``: a named argument; ``END_IF;``:
+the ``;`` is the block's; a hex or digit case label: an integer; each shown by
+the trees of ``plc/`` and by the tests' texts) or leaves the text out:
 
 - a statement ends with exactly one ``;`` (blark's ``";"+`` against its empty
   statement), a block closer (``END_IF``) with at most one, which blark
@@ -450,7 +453,7 @@ _WHILE: /\bWHILE\b/i
 
 @functools.cache
 def parser():
-    """The dialect's LALR parser (built once per process, about 0.1 s)."""
+    """The dialect's LALR parser (built once per process, 0.3-0.5 s here)."""
     # start-up: lark only where the engine parses
     import lark
 

@@ -16,7 +16,7 @@ configuration of lark gives the same trees on blark's grammar.  So:
   reparses that function block.
 - Each declaration to parse is first given to the grammar of the project's
   own dialect (:mod:`runner.backends.engine.dialect`: blark's grammar
-  narrowed, LALR, some 200 times faster), which makes blark's tree of what it
+  narrowed, LALR, some 50 times faster), which makes blark's tree of what it
   accepts and refuses the rest.  What it refuses goes to blark's full grammar
   in a pool of processes, one per core, largest first
   (:func:`parse_declarations`); where no pool can start (one core, a
@@ -65,8 +65,9 @@ POU_CACHE = "blark-pou"
 #: more than it saves (a pool starts in ~30 ms; blark parses ~4,000 characters
 #: a second).
 PARALLEL_MIN_CHARS = 2000
-#: From this many characters to parse (about a second on one core here) the
-#: parse is announced on stderr (:mod:`runner.notice`).
+#: From this many characters to parse the parse is announced on stderr
+#: (:mod:`runner.notice`): about a second of blark's grammar on one core here,
+#: some 30 ms of the dialect's, which the announcement does not tell apart.
 ANNOUNCE_MIN_CHARS = 4000
 
 #: A line where a top-level declaration of blark's grammar starts
