@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 # what `make run` needs: pickarm and its dependencies, the parse and the C library made
 STAMP  := $(VENV)/.installed
-# and the extras of the tests, `pickarm sweep` and `pickarm motor fit` (pyproject.toml)
+# and the extras of the tests, `pickarm sweep`, `pickarm motor fit` and `plant serve --opcua` (pyproject.toml)
 TEST_STAMP := $(VENV)/.installed-test
 PIP    := $(BIN)/pip install --quiet --no-compile --disable-pip-version-check -c constraints.txt
 EDITABLE := --config-settings editable_mode=compat -e
@@ -41,7 +41,7 @@ $(STAMP): pyproject.toml constraints.txt Makefile
 	touch $(STAMP)
 
 $(TEST_STAMP): $(STAMP)
-	$(PIP) $(EDITABLE) '.[test,sweep,fit]'
+	$(PIP) $(EDITABLE) '.[test,sweep,fit,opcua]'
 	touch $(TEST_STAMP)
 
 ## The main job on the shipped default configuration: plan, ST, simulation, figures.
@@ -59,7 +59,7 @@ test-fast: $(TEST_STAMP)
 ## Lint, format and types (the lint extra is installed into the venv when missing): codegen/
 ## and runner/ fully type-checked (pyproject.toml), the tests' annotated functions more loosely.
 lint: $(TEST_STAMP)
-	@$(BIN)/python -c "import ruff, mypy" 2>/dev/null || $(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt --config-settings editable_mode=compat -e '.[test,sweep,fit,lint]'
+	@$(BIN)/python -c "import ruff, mypy" 2>/dev/null || $(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt --config-settings editable_mode=compat -e '.[test,sweep,fit,opcua,lint]'
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
@@ -78,7 +78,7 @@ xml: $(STAMP)
 	$(BIN)/pickarm xml --out build/pickarm.xml
 
 bench: $(TEST_STAMP)
-	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt --config-settings editable_mode=compat -e '.[test,sweep,fit,bench]'
+	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt --config-settings editable_mode=compat -e '.[test,sweep,fit,opcua,bench]'
 	$(BIN)/python bench/run.py
 
 ## docs/reliability.md: hostile inputs, injected faults and damaged caches, and how each ended.

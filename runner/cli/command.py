@@ -27,6 +27,7 @@ class Command:
 EXTRAS = {
     "sweep": ("dask", "distributed", "pyarrow", "optuna"),
     "fit": ("scipy",),
+    "opcua": ("asyncua",),
 }
 
 

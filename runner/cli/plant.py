@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 from codegen.errors import PickarmError
-from runner.cli.command import Command
+from runner.cli.command import Command, require_extra
 from runner.cli.configure import add_config_options, config_from_args, seconds, whole_number
 
 
@@ -110,6 +110,8 @@ def _run(args: argparse.Namespace) -> int:
     check_listen(host, port)
     if args.opcua is not None and not args.opcua.startswith("opc.tcp://"):
         raise PickarmError(f"--opcua: {args.opcua!r} is not opc.tcp://HOST:PORT")
+    if args.opcua is not None:
+        require_extra("opcua", "pickarm plant serve --opcua")
     config = config_from_args(args)
     if args.rows is not None and not 1 <= args.rows <= config.geometry.rows_per_tray:
         raise PickarmError(

@@ -13,7 +13,15 @@ from runner.cli.main import main
 
 
 @pytest.mark.parametrize(
-    ("extra", "argv"), [("sweep", ["sweep", "no-such-spec.toml"]), ("fit", ["motor", "fit"])]
+    ("extra", "argv"),
+    [
+        ("sweep", ["sweep", "no-such-spec.toml"]),
+        ("fit", ["motor", "fit"]),
+        (
+            "opcua",
+            ["plant", "serve", "--modbus", "127.0.0.1:0", "--opcua", "opc.tcp://127.0.0.1:0"],
+        ),
+    ],
 )
 def test_a_missing_extra_is_one_line_and_exit_2(extra, argv, monkeypatch, capsys, tmp_path):
     monkeypatch.chdir(tmp_path)
