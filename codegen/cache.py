@@ -15,6 +15,8 @@ entry is either right or absent and deleting any of them only costs time:
 * ``engine``: ``<sha256>.marshal`` (the engine's compiled module), ~0.4 MB, by
   :mod:`runner.backends.engine.module_cache`; 64 kept;
 * ``motor``: ``<key>.json``, ~0.2 kB, by :mod:`codegen.motor.motor_check`; 4096 kept;
+* ``toml``: ``<key>.json``, ~4 kB, a configuration file's parsed TOML, by
+  :func:`codegen.config.parse_toml`; 64 kept;
 * ``openplc``: ``<key>/`` (OpenPLC v3's core built for one program), ~2 MB, by
   :mod:`runner.openplc.build`; 8 kept.
 
@@ -53,6 +55,7 @@ LIMITS = {
     "engine": 64,
     "motor": 4096,
     "motor-csim": 4,
+    "toml": 64,
     "openplc": 8,
 }
 

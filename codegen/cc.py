@@ -57,9 +57,12 @@ def _cached_digest(path: str, size: int, mtime_ns: int) -> str:
 
 
 def file_stamp(path: Path) -> str:
-    """What identifies a file's version without reading it: path, size, mtime."""
-    stat = path.stat()
-    return f"{path.resolve()}|{stat.st_size}|{stat.st_mtime_ns}"
+    """What identifies a file's version without reading it: the file (its
+    device and inode, through any link), size and modification time.  The
+    path is kept as given: resolving it took more system calls than the
+    stamp itself, and the device and inode already name the file it reaches."""
+    stat = os.stat(path)
+    return f"{path}|{stat.st_dev}|{stat.st_ino}|{stat.st_size}|{stat.st_mtime_ns}"
 
 
 class ToolMemo:

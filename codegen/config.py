@@ -12,15 +12,17 @@ except ``[load.x]`` and ``[load.y]``, one table per axis under ``load``.  Unknow
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
 import re
-import tomllib
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
+from codegen import cache
 from codegen.drives import DRIVE_PROFILES
 from codegen.errors import ConfigError, PickarmError
 from codegen.files import MAX_CONFIG_BYTES, read_input_text
@@ -555,10 +557,53 @@ def _build_group(name: str, values: dict[str, Any]) -> Any:
 
 
 def _default_dict() -> dict[str, Any]:
-    # package data beside this module (pyproject.toml); read as a plain file, since
+    """The shipped defaults as parsed TOML, a copy the caller may change."""
+    return _copy(_parsed_defaults())
+
+
+@functools.cache
+def _parsed_defaults() -> dict[str, Any]:
+    # Parsed once a process: loading the defaults merges them over themselves.
+    # Package data beside this module (pyproject.toml); read as a plain file, since
     # importlib.resources costs ~6 ms of start-up and pickarm is never zipped
     text = (Path(__file__).parent / "default.toml").read_text(encoding="utf-8")
-    return tomllib.loads(text)
+    return parse_toml(text)
+
+
+#: The parsed documents' entries (:func:`parse_toml`): bumped with their form.
+_TOML_MAGIC = "pickarm-toml-1"
+
+
+def parse_toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads(text)``, kept in the ``toml`` cache as JSON under a key
+    of the text (and the Python that parsed it): a warm start reads the
+    document without importing tomllib and parsing it, some milliseconds
+    of every run.  A document JSON cannot hold exactly (dates, inf, nan) is
+    parsed every time; an entry that does not check out
+    (:func:`codegen.cache.load_verified`) or decode to a table is a miss.
+    Raises what ``tomllib.loads`` raises."""
+    key = hashlib.sha256(f"{_TOML_MAGIC}\0{sys.version}\0{text}".encode()).hexdigest()[:32]
+    entry = cache.cache_dir("toml") / f"{key}.json"
+    payload = cache.load_verified(entry, _TOML_MAGIC, key)
+    if payload is not None:
+        try:
+            doc = json.loads(payload)
+        except ValueError:
+            doc = None
+        if isinstance(doc, dict):
+            cache.mark_used(entry)
+            return doc
+    # start-up: tomllib (and datetime) only for a document not parsed before
+    import tomllib
+
+    doc = tomllib.loads(text)
+    try:
+        stored = json.dumps(doc, allow_nan=False, separators=(",", ":")).encode("utf-8")
+    except (TypeError, ValueError):  # a date, inf or nan: JSON would not give it back
+        return doc
+    if json.loads(stored) == doc and cache.store_verified(entry, _TOML_MAGIC, key, stored):
+        cache.prune(entry.parent, cache.LIMITS["toml"])
+    return doc
 
 
 def config_from_dict(d: dict[str, Any], *, defaults: bool = True) -> Config:
@@ -586,10 +631,8 @@ def load_config(path: str | Path | None = None) -> Config:
         text = read_input_text(path, MAX_CONFIG_BYTES)
     except PickarmError as exc:
         raise ConfigError(f"config: {exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"config: {path} is not valid TOML: {exc}") from None
+    try:  # tomllib.TOMLDecodeError is a ValueError
+        doc = parse_toml(text)
     except RecursionError:
         raise ConfigError(f"config: {path} nests tables or arrays too deeply") from None
     except (ValueError, TypeError, OverflowError) as exc:  # any other refusal of the parser

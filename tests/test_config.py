@@ -292,3 +292,81 @@ def test_every_numeric_key_has_a_physical_range_and_every_string_its_choices():
         for f in dataclasses.fields(cls):
             kinds = ("range",) if f.type in ("int", "float") else ("choices", "pattern")
             assert any(k in f.metadata for k in kinds), f"{cls.__name__}.{f.name}"
+
+
+# ---------------------------------------------------------------- the parsed TOML's cache
+
+TOML_DOCS = [
+    DEFAULT_TOML.read_text(encoding="utf-8"),
+    '[geometry]\nrows_per_tray = 3\n[load.x]\nmoving_mass_kg = 1.5e-3\n[a]\nb = [1, -0.0, "c"]\n',
+    "",
+]
+
+
+@pytest.fixture
+def toml_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    return tmp_path / "xdg" / "pickarm" / "toml"
+
+
+@pytest.mark.parametrize("text", TOML_DOCS)
+def test_a_parsed_document_is_kept_and_read_back_as_tomllib_parses_it(toml_cache, text):
+    import tomllib
+
+    from codegen.config import parse_toml
+
+    want = tomllib.loads(text)
+    assert parse_toml(text) == want  # parsed and stored
+    entries = list(toml_cache.iterdir())
+    assert len(entries) == 1
+    again = parse_toml(text)  # read back
+    assert again == want and json.dumps(again) == json.dumps(want)  # types and order kept
+    if "a" in want:  # a negative zero stays negative
+        assert math.copysign(1.0, again["a"]["b"][1]) == -1.0
+
+
+def test_a_damaged_toml_entry_is_a_miss_and_replaced(toml_cache):
+    from codegen.config import parse_toml
+
+    text = TOML_DOCS[1]
+    want = parse_toml(text)
+    (entry,) = toml_cache.iterdir()
+    sound = entry.read_bytes()
+    head, _, payload = sound.partition(b"\n")
+    for damaged in (
+        sound[:-3],  # truncated
+        head + b"\n" + payload.replace(b"3", b"4"),  # the same length, another value
+        b"",  # empty
+        head + b"\n[1, 2]",  # not the payload the header names
+    ):
+        entry.write_bytes(damaged)
+        assert parse_toml(text) == want
+        assert entry.read_bytes() == sound  # parsed again and stored anew
+
+
+def test_a_document_json_cannot_hold_is_parsed_every_time(toml_cache):
+    import datetime
+
+    from codegen.config import parse_toml
+
+    for text, key in (("d = 1979-05-27\n", "d"), ("x = inf\n", "x"), ("y = nan\n", "y")):
+        got = parse_toml(text)[key]
+        assert isinstance(got, datetime.date) or not math.isfinite(got)
+    assert not toml_cache.exists() or not list(toml_cache.iterdir())
+
+
+def test_an_unwritable_toml_cache_only_costs_the_parse(tmp_path, monkeypatch):
+    from codegen.config import parse_toml
+
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
+    assert parse_toml(TOML_DOCS[1])["geometry"] == {"rows_per_tray": 3}
+
+
+def test_invalid_toml_is_refused_whatever_the_cache_holds(toml_cache, tmp_path):
+    bad = write(tmp_path, "[geometry\nrows_per_tray = 3\n")
+    for _ in range(2):
+        with pytest.raises(ConfigError, match="is not valid TOML"):
+            load_config(bad)
+    assert not toml_cache.exists() or not list(toml_cache.iterdir())

@@ -24,7 +24,8 @@ from hypothesis import strategies as st
 from codegen.config import load_config
 from codegen.errors import ConfigError, PickarmError
 from codegen.files import prune_stale_temporaries, write_atomic
-from runner.cli.main import QUIET_LOGGERS, _quiet_libraries, main
+from runner.can import QUIET_LOGGERS, quiet_libraries
+from runner.cli.main import main
 
 BASE = load_config(None)
 
@@ -59,7 +60,7 @@ def test_a_sync_period_the_plc_cannot_follow_is_refused_before_the_run(
 
 @pytest.mark.parametrize("name", [*QUIET_LOGGERS, "can.io.trc", "canopen.pdo.base"])
 def test_library_log_records_never_reach_stderr(name, capsys):
-    _quiet_libraries()
+    quiet_libraries()
     logging.getLogger(name).warning("a library's own line")
     logging.getLogger(name).error("and another")
     assert capsys.readouterr().err == ""

@@ -11,6 +11,7 @@ program uses, one per line::
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,11 +101,26 @@ def parse_iomap(text: str, source: str = "softplc.st", program: str = "SoftPlc")
     PROGRAM SoftPlc, no located variable, an address size that does not fit the
     type, or a name or address declared twice.
     """
+    try:
+        return IoMap(_signals(text, program), source)
+    except _Refused as exc:
+        raise PickarmError(f"{source}{exc}") from None
+
+
+class _Refused(Exception):
+    """What :func:`_signals` refuses, the message after the source's name."""
+
+
+@functools.lru_cache(maxsize=16)
+def _signals(text: str, program: str) -> tuple[Signal, ...]:
+    """The signals of :func:`parse_iomap`, memoised by the text (the records
+    are frozen): a simulation reads the map before it builds the program, and
+    the backend reads it again from its sources, the same text."""
     clean = blank_comments(text)  # line numbers kept
     name = program
     found = _program_re(name).search(clean)
     if found is None:
-        raise PickarmError(f"{source}: no PROGRAM {name}")
+        raise _Refused(f": no PROGRAM {name}")
     offset = clean.count("\n", 0, found.start(1))
     signals: list[Signal] = []
     names: set[str] = set()
@@ -115,22 +131,20 @@ def parse_iomap(text: str, source: str = "softplc.st", program: str = "SoftPlc")
         size = (size or "X").upper()
         iec_type = iec_type.upper()
         if iec_type not in _TYPES_BY_SIZE[size]:
-            raise PickarmError(
-                f"{source}:{line}: {name} AT %{area}{size}{index} cannot hold {iec_type}"
-            )
+            raise _Refused(f":{line}: {name} AT %{area}{size}{index} cannot hold {iec_type}")
         signal = Signal(
             name, area.upper(), size, tuple(int(i) for i in index.split(".")), iec_type, line
         )
         if name.lower() in names:
-            raise PickarmError(f"{source}:{line}: signal {name} declared twice")
+            raise _Refused(f":{line}: signal {name} declared twice")
         if signal.address in addresses:
-            raise PickarmError(f"{source}:{line}: address {signal.address} used twice")
+            raise _Refused(f":{line}: address {signal.address} used twice")
         names.add(name.lower())
         addresses.add(signal.address)
         signals.append(signal)
     if not signals:
-        raise PickarmError(f"{source}: PROGRAM {name} declares no located variables")
-    return IoMap(tuple(signals), source)
+        raise _Refused(f": PROGRAM {name} declares no located variables")
+    return tuple(signals)
 
 
 def read_iomap(path: str | Path) -> IoMap:

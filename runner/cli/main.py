@@ -46,17 +46,18 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The parser of every sub-command, or, with ``only`` (a name of
-    :data:`COMMANDS`), of that one in full and the others by name: a command's
-    module imports what its options need (the configuration's records, the
-    planner's choices), and a run of one command should not pay for the
-    others' (``pickarm simulate`` would import the planning commands' modules,
-    a third of its start-up)."""
+    :data:`COMMANDS`), of that one alone: a command's module imports what its
+    options need (the configuration's records, the planner's choices), and a
+    run of one command should not pay for the others' (``pickarm simulate``
+    would import the planning commands' modules, a third of its start-up).
+    The command line of a run names its command first, so the parser never
+    has to tell it from another (``--help`` and an unknown name take the full
+    parser)."""
     parser = _Parser(prog="pickarm", description=__doc__.splitlines()[0])
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subparsers.required = True
     for name, (module_name, attribute) in COMMANDS.items():
         if only is not None and name != only:
-            subparsers.add_parser(name)
             continue
         command = getattr(importlib.import_module(module_name), attribute)
         sub = subparsers.add_parser(name, help=command.help, description=command.description)
@@ -91,30 +92,11 @@ def _install_signal_handlers() -> dict:
     return {s: signal.signal(s, _terminate) for s in CLEAN_EXIT_SIGNALS}
 
 
-#: The libraries whose log records must not reach stderr on their own
-#: (python-can's writers and buses, canopen's nodes, cantools): what matters of
-#: theirs pickarm reports itself, in its one line or its report.
-QUIET_LOGGERS = ("can", "canopen", "cantools")
-
-
-def _quiet_libraries() -> None:
-    """A handler for each library logger, so that logging's last resort (a
-    warning straight to stderr, with no pickarm: prefix) never prints their
-    records; a program embedding pickarm may still configure them."""
-    import logging
-
-    for name in QUIET_LOGGERS:
-        logger = logging.getLogger(name)
-        if not any(isinstance(h, logging.NullHandler) for h in logger.handlers):
-            logger.addHandler(logging.NullHandler())
-
-
 def main(argv: list[str] | None = None) -> int:
     # Before numpy is imported: the planner's linear algebra is a few small
     # fits, and an OpenBLAS thread pool only costs start-up (its threads spin
     # at import: ~70 ms of a 2-core machine).  A user's own setting wins.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    _quiet_libraries()
     previous = _install_signal_handlers()
     try:
         words = sys.argv[1:] if argv is None else argv

@@ -487,6 +487,73 @@ def get_lib() -> ctypes.CDLL:
     return load_once(_LOADED, "csim", build_library, _load_armed)
 
 
+class PackedBursts:
+    """A pulse output's bursts as C lays them out (``count`` packed pa_burst
+    records, :data:`BURST`), read in one copy: a sequence of ``[t_first_s,
+    period_s, n, step]`` lists, the shape :class:`runner.plant.records.PulseTrainLog`
+    holds, equal to the list the Python gantry gives.
+
+    A full tray's ramps log some 80 000 bursts; making a Python list of each
+    took longer than the run's scans, while what reads them needs a few
+    columns (:class:`runner.sim.pulse_accounting.AxisPulses`, through
+    :attr:`packed`) and the path kernels the packed bytes themselves."""
+
+    __slots__ = ("packed",)
+
+    def __init__(self, packed: bytes = b"") -> None:
+        if len(packed) % BURST.size:
+            raise ValueError(f"PackedBursts: {len(packed)} bytes is no whole number of bursts")
+        self.packed = packed
+
+    def __len__(self) -> int:
+        return len(self.packed) // BURST.size
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        n = len(self)
+        if index < 0:
+            index += n
+        if not 0 <= index < n:
+            raise IndexError("PackedBursts index out of range")
+        return list(BURST.unpack_from(self.packed, index * BURST.size))
+
+    def __iter__(self):
+        return map(list, BURST.iter_unpack(self.packed))
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, PackedBursts):
+            return self.packed == other.packed
+        if isinstance(other, list):
+            return list(self) == other
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]  # equal to a list, so unhashable like one
+
+    def __add__(self, other) -> list:
+        return list(self) + list(other)
+
+    def __radd__(self, other) -> list:
+        return list(other) + list(self)
+
+    def __repr__(self) -> str:  # as the list it stands for: states compare by repr too
+        return repr(list(self))
+
+    def column(self, k: int) -> list:
+        """Field ``k`` (0 t_first, 1 period, 2 n, 3 step) of every burst."""
+        # four 8-byte fields a record ("=ddqq"): two doubles, then two int64
+        view = memoryview(self.packed).cast("d" if k < 2 else "q")
+        return view[k::4].tolist()
+
+
+def read_bursts(address: int | None, count: int) -> PackedBursts:
+    """``count`` pa_burst records at ``address`` in C's memory, copied once."""
+    if not count:
+        return PackedBursts()
+    assert address is not None  # C gives an address with a count
+    return PackedBursts(ctypes.string_at(address, count * BURST.size))
+
+
 def read_array(address: int | None, count: int, layout: struct.Struct) -> list[tuple]:
     """``count`` packed records of ``layout`` (:data:`BURST`, :data:`EVENT`,
     :data:`TIME`, :data:`CHANGE`) at ``address`` in C's memory."""

@@ -16,7 +16,6 @@ from operator import itemgetter
 
 from codegen.motor.csim import stepper_params
 from runner.csim import (
-    BURST,
     EVENT,
     MAX_FAULTS,
     TIME,
@@ -28,6 +27,7 @@ from runner.csim import (
     Registers,
     get_lib,
     read_array,
+    read_bursts,
 )
 from runner.plant.base import Plant, Value
 from runner.plant.faults import FAULT_KINDS, Fault, fault_label
@@ -248,7 +248,7 @@ class CGantry(Plant):
         lib, h = self._lib, self.handle
         s = self._axis_record(axis)
         log = PulseTrainLog(
-            [list(b) for b in read_array(lib.pa_gantry_bursts(h, axis), s.n_bursts, BURST)],
+            read_bursts(lib.pa_gantry_bursts(h, axis), s.n_bursts),
             [t for (t,) in read_array(lib.pa_gantry_starts(h, axis), s.n_starts, TIME)],
             [t for (t,) in read_array(lib.pa_gantry_switches(h, axis), s.n_switches, TIME)],
         )

@@ -259,6 +259,16 @@ class Totals:
 # ---------------------------------------------------------------- per move
 
 
+def axis_pulses(
+    x_log: PulseTrainLog, y_log: PulseTrainLog, ref: Reference
+) -> tuple[AxisPulses, AxisPulses]:
+    """The X and Y pulses of a run numbered from the home position."""
+    return (
+        AxisPulses.from_log(x_log, ref.home_steps[0]),
+        AxisPulses.from_log(y_log, ref.home_steps[1]),
+    )
+
+
 def move_metrics(
     windows: list[MoveWindow],
     x_log: PulseTrainLog,
@@ -267,17 +277,20 @@ def move_metrics(
     t_run_end: float,
     path_kernel: PathKernel | None = None,
     blended_kernel: BlendedKernel | None = None,
+    pulses: tuple[AxisPulses, AxisPulses] | None = None,
 ) -> list[MoveMetrics]:
     """Per-move metrics for every MoveId window of the run.  ``path_kernel``
     computes the path deviation (:data:`PathKernel`; :func:`runner.sim.path_kernel.path_kernel`
     gives the C one); None takes the pure-Python :func:`path_deviation`.
     ``blended_kernel`` likewise for a blended run's trips
     (:data:`BlendedKernel`, :func:`runner.sim.path_kernel.blended_kernel`,
-    :func:`blended_deviation`)."""
+    :func:`blended_deviation`).  ``pulses``: the two logs' :class:`AxisPulses`
+    when the caller has them (numbered from the home steps), else made here."""
     kernel = path_kernel if path_kernel is not None else path_deviation
     bkernel = blended_kernel if blended_kernel is not None else blended_deviation
-    x = AxisPulses.from_log(x_log, ref.home_steps[0])
-    y = AxisPulses.from_log(y_log, ref.home_steps[1])
+    if pulses is None:
+        pulses = axis_pulses(x_log, y_log, ref)
+    x, y = pulses
     spm = float(ref.steps_per_m)
     plans: dict[int, tuple[AxisPlan, AxisPlan]] = {}
     nominal = list(ref.home_steps)

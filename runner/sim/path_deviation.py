@@ -67,7 +67,7 @@ import math
 from bisect import bisect_left, bisect_right
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from itertools import pairwise
+from operator import gt
 
 from codegen.table import MoveTable
 from runner.sim.pulse_accounting import AxisPulses, Span
@@ -197,6 +197,20 @@ def _section_law(seg, u: float) -> float:
     return seg.pulses * u * (2.0 * fs + (fe - fs) * u) / (fs + fe)
 
 
+def _sampled(seg, start: float, us: list[float], steps_per_m: float) -> list[float]:
+    """The axis's planned position in metres at each fraction ``us`` of the
+    section (the last is 1.0): ``(start + direction * _section_law(seg, u)) /
+    steps_per_m``, the same operations with the section's constants taken once."""
+    k = 1.0 if seg.forward else -1.0
+    if seg.pulses == 0:
+        return [(start + k * 0.0) / steps_per_m] * len(us)
+    p, fs, fe = seg.pulses, seg.start_hz, seg.end_hz
+    twice, slope, total = 2.0 * fs, fe - fs, fs + fe
+    out = [(start + k * (p * u * (twice + slope * u) / total)) / steps_per_m for u in us[:-1]]
+    out.append((start + k * float(p)) / steps_per_m)
+    return out
+
+
 def planned_path(
     table: MoveTable,
     start_steps: tuple[int, int],
@@ -206,42 +220,47 @@ def planned_path(
     """A blended out move's planned path (rule 5 of the module docstring);
     ValueError when its X falls somewhere (no out move does)."""
     px, py = float(start_steps[0]), float(start_steps[1])
-    points = [(px / steps_per_m, py / steps_per_m)]
+    xs, ys = [px / steps_per_m], [py / steps_per_m]
     for dur, sx, sy in zip(table.durations_s, table.x.segments, table.y.segments):
         m = max(1, math.ceil(dur / sample_s - 1e-9))
-        kx, ky = (1.0 if sx.forward else -1.0), (1.0 if sy.forward else -1.0)
-        for j in range(1, m + 1):
-            u = j / m
-            points.append(
-                (
-                    (px + kx * _section_law(sx, u)) / steps_per_m,
-                    (py + ky * _section_law(sy, u)) / steps_per_m,
-                )
-            )
+        us = [j / m for j in range(1, m + 1)]
+        xs += _sampled(sx, px, us, steps_per_m)
+        ys += _sampled(sy, py, us, steps_per_m)
         px += sx.signed_pulses
         py += sy.signed_pulses
-    segs: list[tuple[float, float, float, float]] = []
-    i = 0
-    while i < len(points) - 1:
-        x0 = points[i][0]
-        if points[i + 1][0] == x0:
+    # the segments between consecutive points, a run of points at one X as one
+    # vertical segment over its Y range
+    ax: list[float] = []
+    ay: list[float] = []
+    bx: list[float] = []
+    by: list[float] = []
+    i, last = 0, len(xs) - 1
+    while i < last:
+        x0 = xs[i]
+        if xs[i + 1] == x0:
             j = i + 1
-            while j + 1 < len(points) and points[j + 1][0] == x0:
+            while j < last and xs[j + 1] == x0:
                 j += 1
-            ys = [p[1] for p in points[i : j + 1]]
-            segs.append((x0, min(ys), x0, max(ys)))
+            run = ys[i : j + 1]
+            ax.append(x0)
+            ay.append(min(run))
+            bx.append(x0)
+            by.append(max(run))
             i = j
         else:
-            segs.append((*points[i], *points[i + 1]))
+            ax.append(x0)
+            ay.append(ys[i])
+            bx.append(xs[i + 1])
+            by.append(ys[i + 1])
             i += 1
-    lo = tuple(min(a, b) for a, _, b, _ in segs)
-    hi = tuple(max(a, b) for a, _, b, _ in segs)
-    if any(b < a for a, b in pairwise(lo)) or any(b < a for a, b in pairwise(hi)):
+    if not ax:
+        raise ValueError(f"move {table.name}: no section, so no path")
+    lo, hi = tuple(map(min, ax, bx)), tuple(map(max, ax, bx))
+    if any(map(gt, lo, lo[1:])) or any(map(gt, hi, hi[1:])):
         raise ValueError(
             f"move {table.name}: its X goes back, so its path is not searched in X order"
         )
-    ax, ay, bx, by = (tuple(v) for v in zip(*segs))
-    return PlannedPath(ax, ay, bx, by, lo, hi)
+    return PlannedPath(tuple(ax), tuple(ay), tuple(bx), tuple(by), lo, hi)
 
 
 def segment_distance(path: PlannedPath, i: int, x: float, y: float) -> float:
@@ -348,11 +367,11 @@ def first_reaching(
     its highest position does, and the pulse is found by bisection."""
     found: list[int | None] = [None] * len(thresholds_m)
     pending = sorted(range(len(thresholds_m)), key=thresholds_m.__getitem__)
-    cum, pos, bursts = axis.cum, axis.pos, axis.bursts
+    cum, pos, steps = axis.cum, axis.pos, axis.steps
     k = i0
     b = bisect_right(cum, k) - 1
     while pending and k < i1:
-        step = bursts[b][3]
+        step = steps[b]
         before = pos[b] + (k - cum[b]) * step  # position before pulse k
         count = min(cum[b + 1], i1) - k
         if count <= 0:  # an empty burst

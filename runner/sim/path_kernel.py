@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import struct
+from array import array
 from itertools import chain
 
 from codegen.errors import PickarmError
@@ -18,9 +19,13 @@ from runner.csim import BURST, DOUBLES, Polyline, Span, get_lib
 
 def packed_bursts(axis) -> bytes:
     """The bursts of a :class:`runner.sim.pulse_accounting.AxisPulses` as an array of
-    pa_burst, built once per index and kept in its scratch space.  One
+    pa_burst: the C gantry's own bytes, or built once per index and kept in its
+    scratch space.  One
     struct.pack of the whole log is several times faster than filling an
     array('d') from the bursts."""
+    packed = getattr(axis.bursts, "packed", None)  # runner.csim.PackedBursts: C's own bytes
+    if packed is not None:
+        return packed
     packed = axis.scratch.get("pa_burst")
     if packed is None:
         bursts = axis.bursts
@@ -65,11 +70,14 @@ def path_kernel():
 def _polyline(path) -> tuple[Polyline, tuple]:
     """A pa_polyline of a :class:`runner.sim.path_deviation.PlannedPath`, with the
     arrays it points into (keep them alive as long as it is used)."""
-    arrays = tuple(
-        (ctypes.c_double * len(v))(*v)
-        for v in (path.ax, path.ay, path.bx, path.by, path.lo, path.hi)
+    # array('d') fills from a tuple in C; a ctypes array's constructor takes
+    # each value as an argument, several times slower for thousands of them
+    arrays = tuple(array("d", v) for v in (path.ax, path.ay, path.bx, path.by, path.lo, path.hi))
+    views = (
+        ctypes.cast((ctypes.c_double * len(a)).from_buffer(a), DOUBLES) if a else DOUBLES()
+        for a in arrays
     )
-    return Polyline(*(ctypes.cast(a, DOUBLES) for a in arrays), len(path.ax)), arrays
+    return Polyline(*views, len(path.ax)), arrays
 
 
 def blended_kernel():

@@ -40,21 +40,24 @@ class AxisPulses:
 
     ``cum[b]`` pulses precede burst ``b`` and the carriage stands at ``pos[b]``
     before it; both lists have one entry more than there are bursts.
+    ``firsts`` and ``steps`` are the bursts' first times and steps.
     ``scratch`` is room for a kernel to keep what it derived from the bursts
     (runner.sim.path_kernel keeps their packed C copy there), so it is built once per
     run, not once per move.
     """
 
-    __slots__ = ("bursts", "cum", "firsts", "pos", "scratch", "starts")
+    __slots__ = ("bursts", "cum", "firsts", "pos", "scratch", "starts", "steps")
 
     def __init__(self, bursts: list[list], starts: list[float], start_position: int) -> None:
         self.bursts = bursts
-        self.firsts = list(map(itemgetter(0), bursts))
-        counts = list(map(itemgetter(2), bursts))
+        if hasattr(bursts, "column"):  # runner.csim.PackedBursts: its columns in one pass each
+            self.firsts = bursts.column(0)
+            counts, self.steps = bursts.column(2), bursts.column(3)
+        else:
+            self.firsts = list(map(itemgetter(0), bursts))
+            counts, self.steps = list(map(itemgetter(2), bursts)), list(map(itemgetter(3), bursts))
         self.cum = list(accumulate(counts, initial=0))
-        self.pos = list(
-            accumulate(map(mul, counts, map(itemgetter(3), bursts)), initial=start_position)
-        )
+        self.pos = list(accumulate(map(mul, counts, self.steps), initial=start_position))
         self.starts = starts
         self.scratch: dict = {}
 
@@ -95,7 +98,7 @@ class AxisPulses:
         b = bisect_right(self.cum, k) - 1
         if b >= len(self.bursts):
             return self.pos[-1]
-        return self.pos[b] + (k - self.cum[b]) * self.bursts[b][3]
+        return self.pos[b] + (k - self.cum[b]) * self.steps[b]
 
     def position_at(self, t: float) -> int:
         """Carriage position after every pulse with time <= t."""
@@ -126,7 +129,7 @@ class AxisPulses:
             take = min(self.cum[b + 1], i1) - k
             if take <= 0:
                 break
-            step = self.bursts[b][3]
+            step = self.steps[b]
             before = self.pos[b] + (k - self.cum[b]) * step
             low = min(low, before + step, before + take * step)  # a burst moves one way
             k += take

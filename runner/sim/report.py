@@ -57,7 +57,6 @@ def fault_names(result) -> list[str]:
     # start-up: the simulation loads after the command line is read (--help, a usage error)
     from runner.sim.run import error_names, fault_label
 
-    names = error_names()
     out = [
         f"injected {name} at {t:.3f} s"
         for name, t in sorted(result.injected.items(), key=lambda i: i[1])
@@ -67,7 +66,11 @@ def fault_names(result) -> list[str]:
             f"bus fault {label} at {t:.3f} s"
             for label, t in result.can.get("bus_faults", {}).items()
         ]
-    out += [f"PLC fault {fault_label(code, names)} at {t:.3f} s" for t, code in result.plc_faults]
+    if result.plc_faults:  # the PLC's error names are read from its sources only when needed
+        names = error_names()
+        out += [
+            f"PLC fault {fault_label(code, names)} at {t:.3f} s" for t, code in result.plc_faults
+        ]
     if result.motor is not None:
         out += [
             f"move {m.index + 1} ({m.name}, row {m.row}) lost {abs(a.steps_lost)} full steps on "

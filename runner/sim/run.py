@@ -38,13 +38,13 @@ from runner.sim.metrics import (
     MoveMetrics,
     Reference,
     Totals,
+    axis_pulses,
     blended_totals,
     move_metrics,
     move_targets,
     totals,
 )
 from runner.sim.path_deviation import Corridor, planned_path
-from runner.sim.pulse_accounting import AxisPulses
 from runner.sim.sim_plan import SimPlan, sim_plan_for
 
 if TYPE_CHECKING:  # the CSV writer and the CAN link load only for a run with a trace, a bus
@@ -563,14 +563,21 @@ def measure(
     assert plant is not None  # a finished run's record holds the plant's state
     assert plant.x.log is not None and plant.y.log is not None  # every plant logs its pulses
     windows = record.recorder.windows(record.sim_time_s)
+    pulses = axis_pulses(plant.x.log, plant.y.log, ref)
     moves = move_metrics(
-        windows, plant.x.log, plant.y.log, ref, record.sim_time_s, path_kernel, blended_kernel
+        windows,
+        plant.x.log,
+        plant.y.log,
+        ref,
+        record.sim_time_s,
+        path_kernel,
+        blended_kernel,
+        pulses=pulses,
     )
     result_totals = totals(moves, ref)
     if ref.blended is not None:
-        y = AxisPulses.from_log(plant.y.log, ref.home_steps[1])
         result_totals.blended = blended_totals(
-            moves, record.recorder.changes, y, ref, record.sim_time_s, names(RECORDER_KEYS)
+            moves, record.recorder.changes, pulses[1], ref, record.sim_time_s, names(RECORDER_KEYS)
         )
     motor = None
     if plant.motor is not None:

@@ -26,6 +26,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from codegen.table import AxisTable, MoveTable, Segment
+from runner.csim import BURST, PackedBursts
 from runner.plant.records import PulseTrainLog
 from runner.sim import path_kernel
 from runner.sim.metrics import (
@@ -320,6 +321,11 @@ class AxisPlayer:
                 break  # the move was cut short
 
 
+def _packed_log(log: PulseTrainLog) -> PulseTrainLog:
+    packed = PackedBursts(b"".join(BURST.pack(*b) for b in log.bursts))
+    return PulseTrainLog(packed, list(log.starts), list(log.switches))
+
+
 def synthetic_run(seed: int):
     """(windows, x_log, y_log, reference, t_end) of a made-up run with every
     kind of irregularity the metrics must handle."""
@@ -375,6 +381,21 @@ def test_synthetic_runs_match_the_numpy_reference(seed):
     old = ref_move_metrics(windows, x_log, y_log, ref, t_end)
     assert_matches_reference(new, old)
     assert to_jsonable(totals(new, ref)) == ref_to_jsonable(totals(new, ref))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_metrics_of_packed_logs_equal_those_of_lists(seed):
+    """The C gantry's logs hold its packed bursts (runner.csim.PackedBursts):
+    every metric is the same as on the list the Python gantry gives."""
+    windows, x_log, y_log, ref, t_end = synthetic_run(seed)
+    kernels = (path_kernel.path_kernel(), path_kernel.blended_kernel())
+    for kernel, blended in ((None, None), kernels):
+        lists = move_metrics(windows, x_log, y_log, ref, t_end, kernel, blended)
+        packs = move_metrics(
+            windows, _packed_log(x_log), _packed_log(y_log), ref, t_end, kernel, blended
+        )
+        assert [asdict(m) for m in lists] == [asdict(m) for m in packs]
+        assert asdict(totals(lists, ref)) == asdict(totals(packs, ref))
 
 
 def test_synthetic_runs_cover_the_cases_they_are_meant_to():
