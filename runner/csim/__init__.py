@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import ctypes
 import struct
+from array import array
 from pathlib import Path
 
 from codegen.cc import CLibrary, ToolMemo, load_once, open_library
@@ -360,6 +361,10 @@ _DECLARATIONS = {
     "pa_loop_profile_ns": (ctypes.c_longlong, [_P, ctypes.c_int]),
     "pa_sizeof": (ctypes.c_size_t, [ctypes.c_char_p]),
     # pathdev.h
+    "pa_burst_sums": (
+        None,
+        [ctypes.c_char_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p],
+    ),
     "pa_path_deviation": (
         ctypes.c_int,
         [
@@ -539,11 +544,24 @@ class PackedBursts:
     def __repr__(self) -> str:  # as the list it stands for: states compare by repr too
         return repr(list(self))
 
-    def column(self, k: int) -> list:
-        """Field ``k`` (0 t_first, 1 period, 2 n, 3 step) of every burst."""
+    def sums(self, start: int) -> tuple[array, array]:
+        """The pulses before each burst and the carriage position before it,
+        from ``start``: :class:`runner.sim.pulse_accounting.AxisPulses`'s
+        ``cum`` and ``pos``, one more than there are bursts, as int64 arrays
+        summed in C (``pa_burst_sums``; the same integers as the Python sums
+        of the list form, which tests/sim/test_packed_bursts.py compares)."""
+        n = len(self)
+        cum, pos = array("q", [0]) * (n + 1), array("q", [0]) * (n + 1)
+        get_lib().pa_burst_sums(self.packed, n, start, cum.buffer_info()[0], pos.buffer_info()[0])
+        return cum, pos
+
+    def column(self, k: int) -> memoryview:
+        """Field ``k`` (0 t_first, 1 period, 2 n, 3 step) of every burst, a
+        read-only view of the bytes (indexed and bisected like a list of
+        floats or ints, without making one)."""
         # four 8-byte fields a record ("=ddqq"): two doubles, then two int64
         view = memoryview(self.packed).cast("d" if k < 2 else "q")
-        return view[k::4].tolist()
+        return view[k::4]
 
 
 def read_bursts(address: int | None, count: int) -> PackedBursts:

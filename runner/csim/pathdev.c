@@ -174,3 +174,13 @@ PA_API int pa_blended_deviation(const pa_span *xs, const pa_span *ys, const pa_p
     *least = lowest;
     return 0;
 }
+
+void pa_burst_sums(const pa_burst *bursts, int64_t n, int64_t start, int64_t *cum,
+                   int64_t *pos) {
+    cum[0] = 0;
+    pos[0] = start;
+    for (int64_t i = 0; i < n; i++) {
+        cum[i + 1] = cum[i] + bursts[i].n;
+        pos[i + 1] = pos[i] + bursts[i].n * bursts[i].step;
+    }
+}

@@ -47,4 +47,10 @@ PA_API int pa_blended_deviation(const pa_span *x, const pa_span *y, const pa_pol
                                 int64_t mouth, int64_t apex, int64_t column, double steps_per_m,
                                 double out[2], int64_t *least);
 
+/* The pulses before each of the n bursts and the carriage position before
+   it, from `start` (runner.sim.pulse_accounting.AxisPulses.cum and .pos, the
+   sums its Python path takes with itertools.accumulate): n + 1 of each. */
+PA_API void pa_burst_sums(const pa_burst *bursts, int64_t n, int64_t start, int64_t *cum,
+                          int64_t *pos);
+
 #endif

@@ -40,7 +40,9 @@ class AxisPulses:
 
     ``cum[b]`` pulses precede burst ``b`` and the carriage stands at ``pos[b]``
     before it; both lists have one entry more than there are bursts.
-    ``firsts`` and ``steps`` are the bursts' first times and steps.
+    ``firsts`` and ``steps`` are the bursts' first times and steps.  (For
+    the C gantry's packed log ``cum`` and ``pos`` are int64 arrays, summed in
+    C, :meth:`runner.csim.PackedBursts.sums`: indexed and bisected alike.)
     ``scratch`` is room for a kernel to keep what it derived from the bursts
     (runner.sim.path_kernel keeps their packed C copy there), so it is built once per
     run, not once per move.
@@ -50,15 +52,16 @@ class AxisPulses:
 
     def __init__(self, bursts: list[list], starts: list[float], start_position: int) -> None:
         self.bursts = bursts
-        if hasattr(bursts, "column"):  # runner.csim.PackedBursts: its columns in one pass each
-            self.firsts = bursts.column(0)
-            counts, self.steps = bursts.column(2), bursts.column(3)
+        self.starts = starts
+        if hasattr(bursts, "sums"):  # runner.csim.PackedBursts: columns, and the sums in C
+            self.firsts, self.steps = bursts.column(0), bursts.column(3)
+            self.cum, self.pos = bursts.sums(start_position)
         else:
             self.firsts = list(map(itemgetter(0), bursts))
-            counts, self.steps = list(map(itemgetter(2), bursts)), list(map(itemgetter(3), bursts))
-        self.cum = list(accumulate(counts, initial=0))
-        self.pos = list(accumulate(map(mul, counts, self.steps), initial=start_position))
-        self.starts = starts
+            counts = list(map(itemgetter(2), bursts))
+            self.steps = list(map(itemgetter(3), bursts))
+            self.cum = list(accumulate(counts, initial=0))
+            self.pos = list(accumulate(map(mul, counts, self.steps), initial=start_position))
         self.scratch: dict = {}
 
     @classmethod

@@ -8,6 +8,7 @@ Everything must equal what the list of ``[t_first, period, n, step]`` gives.
 
 from __future__ import annotations
 
+import random
 import struct
 from itertools import chain
 
@@ -46,8 +47,9 @@ def test_a_sequence_equal_to_the_list():
         p[-5]
     assert p + BURSTS[:1] == BURSTS + BURSTS[:1] and BURSTS[:1] + p == BURSTS[:1] + BURSTS
     assert repr(p) == repr(BURSTS)
-    assert [p.column(k) for k in range(4)] == [list(c) for c in zip(*BURSTS)]
-    assert PackedBursts() == [] and len(PackedBursts()) == 0 and PackedBursts().column(3) == []
+    assert [p.column(k).tolist() for k in range(4)] == [list(c) for c in zip(*BURSTS)]
+    assert PackedBursts() == [] and len(PackedBursts()) == 0
+    assert PackedBursts().column(3).tolist() == []
     with pytest.raises(ValueError):
         PackedBursts(b"\0" * (BURST.size + 1))
     with pytest.raises(TypeError):
@@ -58,9 +60,19 @@ def test_the_index_of_packed_bursts_equals_the_lists():
     for start in (0, -7, 123):
         a = AxisPulses.from_log(PulseTrainLog(list(map(list, BURSTS))), start)
         b = AxisPulses.from_log(packed_log(PulseTrainLog(list(map(list, BURSTS)))), start)
-        for name in ("firsts", "cum", "pos", "steps", "starts"):
-            assert getattr(a, name) == getattr(b, name), name
+        for name in ("firsts", "cum", "pos", "steps", "starts"):  # cum, pos: C's int64 arrays
+            assert list(getattr(a, name)) == list(getattr(b, name)), name
             assert [type(v) for v in getattr(a, name)] == [type(v) for v in getattr(b, name)]
+
+
+def test_the_sums_in_c_equal_the_python_sums():
+    rng = random.Random(7)
+    bursts = [[i * 0.01, 0.001, rng.randint(0, 9), rng.choice((1, -1, 0))] for i in range(500)]
+    for start in (0, 41, -1_000_000):
+        a = AxisPulses.from_log(PulseTrainLog(bursts), start)
+        cum, pos = packed(bursts).sums(start)
+        assert list(cum) == a.cum and list(pos) == a.pos and len(cum) == len(bursts) + 1
+    assert [list(v) for v in PackedBursts().sums(5)] == [[0], [5]]
 
 
 def test_the_kernel_reads_the_packed_bytes_as_it_would_pack_the_list():
