@@ -38,7 +38,9 @@ from __future__ import annotations
 import ctypes
 import struct
 from array import array
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from codegen.cc import CLibrary, ToolMemo, load_once, open_library
 from codegen.cc import build_library as cc_build_library
@@ -555,7 +557,7 @@ class PackedBursts:
         get_lib().pa_burst_sums(self.packed, n, start, cum.buffer_info()[0], pos.buffer_info()[0])
         return cum, pos
 
-    def column(self, k: int) -> memoryview:
+    def column(self, k: int) -> Sequence[Any]:
         """Field ``k`` (0 t_first, 1 period, 2 n, 3 step) of every burst, a
         read-only view of the bytes (indexed and bisected like a list of
         floats or ints, without making one)."""

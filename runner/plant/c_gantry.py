@@ -248,7 +248,9 @@ class CGantry(Plant):
         lib, h = self._lib, self.handle
         s = self._axis_record(axis)
         log = PulseTrainLog(
-            read_bursts(lib.pa_gantry_bursts(h, axis), s.n_bursts),
+            # the sequence of [t_first, period, n, step] the Python gantry's list holds,
+            # kept as C's packed records (runner.csim.PackedBursts)
+            read_bursts(lib.pa_gantry_bursts(h, axis), s.n_bursts),  # type: ignore[arg-type]
             [t for (t,) in read_array(lib.pa_gantry_starts(h, axis), s.n_starts, TIME)],
             [t for (t,) in read_array(lib.pa_gantry_switches(h, axis), s.n_switches, TIME)],
         )

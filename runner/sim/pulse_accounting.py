@@ -53,9 +53,11 @@ class AxisPulses:
     def __init__(self, bursts: list[list], starts: list[float], start_position: int) -> None:
         self.bursts = bursts
         self.starts = starts
-        if hasattr(bursts, "sums"):  # runner.csim.PackedBursts: columns, and the sums in C
-            self.firsts, self.steps = bursts.column(0), bursts.column(3)
-            self.cum, self.pos = bursts.sums(start_position)
+        sums = getattr(bursts, "sums", None)
+        if sums is not None:  # runner.csim.PackedBursts: columns, and the sums in C
+            column = bursts.column  # type: ignore[attr-defined]  # PackedBursts has it
+            self.firsts, self.steps = column(0), column(3)
+            self.cum, self.pos = sums(start_position)
         else:
             self.firsts = list(map(itemgetter(0), bursts))
             counts = list(map(itemgetter(2), bursts))
