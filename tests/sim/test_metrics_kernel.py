@@ -44,6 +44,7 @@ from runner.sim.path_deviation import (
     TABLE8_X_M,
     Corridor,
     PlannedPath,
+    _section_law,
     blended_deviation,
     first_reaching,
     path_deviation,
@@ -633,6 +634,52 @@ def test_planned_path_passes_every_boundary_and_is_searched_exactly(table, spm, 
         x = data.draw(st.floats(-0.01, 0.4))
         y = data.draw(st.floats(-0.3, 0.3))
         assert path_distance(path, x, y) == brute_distance(path, x, y)
+
+
+def rule5_path(table: MoveTable, start, spm: float, sample_s: float) -> PlannedPath:
+    """Rule 5 point by point (the planned path's plain form): every sample
+    of every section through _section_law, then the segments between them,
+    a run at one X as one vertical segment."""
+    px, py = float(start[0]), float(start[1])
+    points = [(px / spm, py / spm)]
+    for dur, sx, sy in zip(table.durations_s, table.x.segments, table.y.segments):
+        m = max(1, math.ceil(dur / sample_s - 1e-9))
+        kx, ky = (1.0 if sx.forward else -1.0), (1.0 if sy.forward else -1.0)
+        for j in range(1, m + 1):
+            u = j / m
+            points.append(
+                ((px + kx * _section_law(sx, u)) / spm, (py + ky * _section_law(sy, u)) / spm)
+            )
+        px += sx.signed_pulses
+        py += sy.signed_pulses
+    segs = []
+    i = 0
+    while i < len(points) - 1:
+        if points[i + 1][0] == points[i][0]:
+            j = i + 1
+            while j + 1 < len(points) and points[j + 1][0] == points[i][0]:
+                j += 1
+            run = [p[1] for p in points[i : j + 1]]
+            segs.append((points[i][0], min(run), points[i][0], max(run)))
+            i = j
+        else:
+            segs.append((*points[i], *points[i + 1]))
+            i += 1
+    ax, ay, bx, by = (tuple(v) for v in zip(*segs))
+    lo = tuple(min(a, b) for a, b in zip(ax, bx))
+    hi = tuple(max(a, b) for a, b in zip(ax, bx))
+    return PlannedPath(ax, ay, bx, by, lo, hi)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    out_tables(),
+    st.sampled_from((20000.0, 1000.0, 333.3)),
+    st.tuples(st.integers(-50, 50), st.integers(-50, 50)),
+    st.sampled_from((0.001, 0.01, 0.3)),
+)
+def test_planned_path_has_the_doubles_of_rule_5_point_by_point(table, spm, start, sample_s):
+    assert planned_path(table, start, spm, sample_s) == rule5_path(table, start, spm, sample_s)
 
 
 def test_planned_path_refuses_an_x_that_goes_back():
