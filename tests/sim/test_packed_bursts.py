@@ -8,6 +8,8 @@ Everything must equal what the list of ``[t_first, period, n, step]`` gives.
 
 from __future__ import annotations
 
+import copy
+import pickle
 import random
 import struct
 from itertools import chain
@@ -47,6 +49,7 @@ def test_a_sequence_equal_to_the_list():
         p[-5]
     assert p + BURSTS[:1] == BURSTS + BURSTS[:1] and BURSTS[:1] + p == BURSTS[:1] + BURSTS
     assert repr(p) == repr(BURSTS)
+    assert pickle.loads(pickle.dumps(p)) == p and copy.deepcopy(p) == p  # a state is pickled
     assert [p.column(k).tolist() for k in range(4)] == [list(c) for c in zip(*BURSTS)]
     assert PackedBursts() == [] and len(PackedBursts()) == 0
     assert PackedBursts().column(3).tolist() == []
