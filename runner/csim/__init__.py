@@ -501,9 +501,10 @@ class PackedBursts:
     holds, equal to the list the Python gantry gives.
 
     A full tray's ramps log some 80 000 bursts; making a Python list of each
-    took longer than the run's scans, while what reads them needs a few
-    columns (:class:`runner.sim.pulse_accounting.AxisPulses`, through
-    :attr:`packed`) and the path kernels the packed bytes themselves."""
+    took longer than the run's scans, while what reads them needs two
+    columns and two running sums (:class:`runner.sim.pulse_accounting.AxisPulses`,
+    through :meth:`column` and :meth:`sums`) and the path kernels the packed
+    bytes themselves (:attr:`packed`)."""
 
     __slots__ = ("packed",)
 
