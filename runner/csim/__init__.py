@@ -37,7 +37,10 @@ from __future__ import annotations
 
 import ctypes
 import struct
+from array import array
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from codegen.cc import CLibrary, ToolMemo, load_once, open_library
 from codegen.cc import build_library as cc_build_library
@@ -360,6 +363,10 @@ _DECLARATIONS = {
     "pa_loop_profile_ns": (ctypes.c_longlong, [_P, ctypes.c_int]),
     "pa_sizeof": (ctypes.c_size_t, [ctypes.c_char_p]),
     # pathdev.h
+    "pa_burst_sums": (
+        None,
+        [ctypes.c_char_p, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p],
+    ),
     "pa_path_deviation": (
         ctypes.c_int,
         [
@@ -485,6 +492,87 @@ def get_lib() -> ctypes.CDLL:
     Raises PickarmError (one line) when it cannot be built here; the failure
     is remembered, so a process tries once."""
     return load_once(_LOADED, "csim", build_library, _load_armed)
+
+
+class PackedBursts:
+    """A pulse output's bursts as C lays them out (``count`` packed pa_burst
+    records, :data:`BURST`), read in one copy: a sequence of ``[t_first_s,
+    period_s, n, step]`` lists, the shape :class:`runner.plant.records.PulseTrainLog`
+    holds, equal to the list the Python gantry gives.
+
+    A full tray's ramps log some 80 000 bursts; making a Python list of each
+    took longer than the run's scans, while what reads them needs two
+    columns and two running sums (:class:`runner.sim.pulse_accounting.AxisPulses`,
+    through :meth:`column` and :meth:`sums`) and the path kernels the packed
+    bytes themselves (:attr:`packed`)."""
+
+    __slots__ = ("packed",)
+
+    def __init__(self, packed: bytes = b"") -> None:
+        if len(packed) % BURST.size:
+            raise ValueError(f"PackedBursts: {len(packed)} bytes is no whole number of bursts")
+        self.packed = packed
+
+    def __len__(self) -> int:
+        return len(self.packed) // BURST.size
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        n = len(self)
+        if index < 0:
+            index += n
+        if not 0 <= index < n:
+            raise IndexError("PackedBursts index out of range")
+        return list(BURST.unpack_from(self.packed, index * BURST.size))
+
+    def __iter__(self):
+        return map(list, BURST.iter_unpack(self.packed))
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, PackedBursts):
+            return self.packed == other.packed
+        if isinstance(other, list):
+            return list(self) == other
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]  # equal to a list, so unhashable like one
+
+    def __add__(self, other) -> list:
+        return list(self) + list(other)
+
+    def __radd__(self, other) -> list:
+        return list(other) + list(self)
+
+    def __repr__(self) -> str:  # as the list it stands for: states compare by repr too
+        return repr(list(self))
+
+    def sums(self, start: int) -> tuple[array, array]:
+        """The pulses before each burst and the carriage position before it,
+        from ``start``: :class:`runner.sim.pulse_accounting.AxisPulses`'s
+        ``cum`` and ``pos``, one more than there are bursts, as int64 arrays
+        summed in C (``pa_burst_sums``; the same integers as the Python sums
+        of the list form, which tests/sim/test_packed_bursts.py compares)."""
+        n = len(self)
+        cum, pos = array("q", [0]) * (n + 1), array("q", [0]) * (n + 1)
+        get_lib().pa_burst_sums(self.packed, n, start, cum.buffer_info()[0], pos.buffer_info()[0])
+        return cum, pos
+
+    def column(self, k: int) -> Sequence[Any]:
+        """Field ``k`` (0 t_first, 1 period, 2 n, 3 step) of every burst, a
+        read-only view of the bytes (indexed and bisected like a list of
+        floats or ints, without making one)."""
+        # four 8-byte fields a record ("=ddqq"): two doubles, then two int64
+        view = memoryview(self.packed).cast("d" if k < 2 else "q")
+        return view[k::4]
+
+
+def read_bursts(address: int | None, count: int) -> PackedBursts:
+    """``count`` pa_burst records at ``address`` in C's memory, copied once."""
+    if not count:
+        return PackedBursts()
+    assert address is not None  # C gives an address with a count
+    return PackedBursts(ctypes.string_at(address, count * BURST.size))
 
 
 def read_array(address: int | None, count: int, layout: struct.Struct) -> list[tuple]:
