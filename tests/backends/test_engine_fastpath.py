@@ -19,9 +19,18 @@ import pytest
 
 from codegen.errors import PickarmError
 from runner.backends.engine import EngineBackend, stdlib
-from runner.backends.engine.pytext import f32_operand
+from runner.backends.engine.pytext import f32_operand, f32_text
 from runner.backends.engine.runtime import NAMESPACE, _limit, _max, _min
-from runner.backends.engine.values import ELEMENTARY, f32, wrap, wrapper_source
+from runner.backends.engine.values import (
+    ELEMENTARY,
+    f32,
+    holds_every_value,
+    real_to_int,
+    real_to_int_helper,
+    value_range,
+    wrap,
+    wrapper_source,
+)
 
 HEADER = "(* engine fast-path test *)\n"
 
@@ -323,18 +332,182 @@ def test_float32_rounding_through_the_cell_matches_f32():
 @pytest.mark.parametrize(
     "code, inner",
     [
-        ("_f32(a * b)", "a * b"),
-        ("_f32((a + b))", "a + b"),
-        ("_f32(a) + _f32(b)", None),
-        ("_f32(a)[0]", None),
+        (f32_text("a * b"), "a * b"),
+        (f32_text("(a + b)"), "a + b"),
+        (f"({f32_text('a + b')})", "a + b"),
+        (f"{f32_text('a')} + {f32_text('b')}", None),
+        (f"{f32_text('a')}[0]", None),
+        ("_f32(a)", None),
         ("f32(a)", None),
-        ("_f32(_f32(a * b) - c)", "_f32(a * b) - c"),
-        ("_f32(g('(')) + h(')')", None),
-        ("_f32(x[_oob(i, 1, 3, 'a(b.st:2')])", "x[_oob(i, 1, 3, 'a(b.st:2')]"),
+        ("(_si(_G, 0, a) or _F32[0])", None),
+        ("(_si(_F32, 1, a) or _F32[0])", None),
+        ("(_si(_F32, 0, a) or _F32[1])", None),
+        ("(_si(_F32, 0, a) and _F32[0])", None),
+        (f32_text(f"{f32_text('a * b')} - c"), f"{f32_text('a * b')} - c"),
+        (f32_text("g('(')") + " + h(')')", None),
+        (f32_text("x[_oob(i, 1, 3, 'a(b.st:2')]"), "x[_oob(i, 1, 3, 'a(b.st:2')]"),
     ],
 )
 def test_only_a_whole_final_rounding_becomes_a_cell_store(code, inner):
     assert f32_operand(code) == inner
+
+
+def test_the_rounding_expression_matches_f32():
+    namespace = dict(NAMESPACE)
+    rounding = eval(f"lambda x: {f32_text('x')}", namespace)
+    rng = random.Random(11)
+    values = [0.1, -0.1, 0.0, -0.0, 1 + 2**-24, 1 + 3 * 2**-24, 3.5e38, -3.5e38, 1e-46]
+    values += [math.inf, -math.inf, 16777217.0] + [rng.uniform(-1e9, 1e9) for _ in range(300)]
+    for x in values:
+        assert rounding(x) == f32(x) == c_float(x), x
+        assert math.copysign(1.0, rounding(x)) == math.copysign(1.0, f32(x)), x
+    assert math.isnan(rounding(math.nan))
+
+
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.5, 3.0, -2.5, 1e-45, 3.4e38, math.inf, -math.inf, math.nan]
+
+
+def same_float(x: float, y: float) -> bool:
+    return (math.isnan(x) and math.isnan(y)) or (
+        x == y and math.copysign(1, x) == math.copysign(1, y)
+    )
+
+
+def test_inline_real_division_matches_fdiv(tmp_path):
+    """REAL and LREAL division, a plain dividend and a computed one, on every
+    pair of special values (zeros of both signs, infinities, NaN)."""
+    b = load(
+        tmp_path,
+        """
+PROGRAM P
+VAR
+  A, B, Q, Q2 : REAL;
+  LA, LB, LQ : LREAL;
+END_VAR
+Q := A / B;
+Q2 := (A * 2.0) / (B + 0.0);
+LQ := LA / LB;
+END_PROGRAM
+""",
+    )
+    fdiv = NAMESPACE["_fdiv"]
+    assert "_fdiv(" in b._program.source and " / " in b._program.source
+    for x, y in itertools.product(SPECIAL, repeat=2):
+        fx, fy = c_float(x), c_float(y)
+        b.write("A", fx)
+        b.write("B", fy)
+        b.write("LA", x)
+        b.write("LB", y)
+        b.scan()
+        assert same_float(b.read("Q"), c_float(fdiv(fx, fy))), (x, y)
+        assert same_float(b.read("Q2"), c_float(fdiv(fx * 2.0, fy + 0.0))), (x, y)
+        assert same_float(b.read("LQ"), fdiv(x, y)), (x, y)
+
+
+def test_division_keeps_the_dividend_first(tmp_path):
+    """A dividend that calls a FUNCTION is evaluated before the divisor."""
+    b = load(
+        tmp_path,
+        """
+FUNCTION Bump : REAL
+VAR_IN_OUT T : ARRAY[1..2] OF REAL; END_VAR
+T[1] := T[1] + 1.0;
+Bump := T[1];
+END_FUNCTION
+PROGRAM P
+VAR
+  T : ARRAY[1..2] OF REAL;
+  Q : REAL;
+END_VAR
+Q := Bump(T) / T[1];
+END_PROGRAM
+""",
+    )
+    b.scan()
+    assert b.read("Q") == 1.0  # 1.0 / 1.0: T[1] read after Bump stored it
+
+
+def test_inline_square_root_matches_the_helper(tmp_path):
+    b = load(
+        tmp_path,
+        """
+PROGRAM P
+VAR
+  R, S : REAL;
+  L, M : LREAL;
+END_VAR
+S := SQRT(R);
+M := SQRT(L);
+END_PROGRAM
+""",
+    )
+    helper = NAMESPACE["_sqrt"]
+    for x in SPECIAL + [2.0, 1e30, -4.0]:
+        b.write("R", c_float(x))
+        b.write("L", x)
+        b.scan()
+        assert same_float(b.read("S"), c_float(helper(c_float(x)))), x
+        assert same_float(b.read("M"), helper(x)), x
+
+
+@pytest.mark.parametrize("name", [t for t, e in ELEMENTARY.items() if e.kind in ("int", "bits")])
+def test_real_to_int_of_each_type_matches_real_to_int(name):
+    t = ELEMENTARY[name]
+    convert = NAMESPACE[real_to_int_helper(t)]
+    lo, hi = value_range(t)
+    rng = random.Random(name)
+    values = SPECIAL + [-0.5, 0.49999997, 1.5, 2.5, -1.5, -2.5, 1e19, -1e19, 2.0**63, -(2.0**63)]
+    for edge in (lo, hi, hi + 1, lo - 1):
+        values += [float(edge) + d for d in (-1.5, -1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 1.5)]
+    values += [rng.uniform(-2.0 * hi - 2, 2.0 * hi + 2) for _ in range(300)]
+    values += [float(rng.randint(lo, hi)) + 0.5 for _ in range(100)]
+    for x in values:
+        assert convert(x) == real_to_int(x, t), (name, x)
+
+
+@pytest.mark.parametrize(
+    "src, dst",
+    [
+        (s, d)
+        for s, d in itertools.product(
+            [t for t, e in ELEMENTARY.items() if e.kind in ("int", "bits")], repeat=2
+        )
+    ],
+)
+def test_a_widening_integer_conversion_needs_no_wrap(src, dst):
+    s, d = ELEMENTARY[src], ELEMENTARY[dst]
+    if not holds_every_value(d, s):
+        return
+    lo, hi = value_range(s)
+    for v in (lo, hi, 0, lo + 1, hi - 1):
+        assert wrap(v, d.bits, d.signed and d.kind == "int") == v, (src, dst, v)
+
+
+def test_widening_conversions_are_written_without_a_wrap(tmp_path):
+    b = load(
+        tmp_path,
+        """
+PROGRAM P
+VAR
+  D : DINT; I : INT; U : UINT; W : DINT; L : LINT; N : DINT;
+END_VAR
+L := DINT_TO_LINT(D);
+W := UINT_TO_DINT(U) + INT_TO_DINT(I);
+N := LINT_TO_DINT(L);
+END_PROGRAM
+""",
+    )
+    source = b._program.source
+    assert "v_L = s.D" in source or "s.L = s.D" in source
+    assert "_wrap(_w, 32" in source  # the narrowing one and the DINT addition wrap
+    for d, i, u in ((-(2**31), -(2**15), 0), (2**31 - 1, 2**15 - 1, 2**16 - 1), (5, -7, 9)):
+        b.write("D", d)
+        b.write("I", i)
+        b.write("U", u)
+        b.scan()
+        assert b.read("L") == d
+        assert b.read("W") == wrap(u + i, 32, True)
+        assert b.read("N") == d
 
 
 # ---------------------------------------------------------------- process image

@@ -31,11 +31,13 @@ from runner.backends.engine.pytext import (
     TIME,
     Expr,
     default_code,
+    f32_text,
     fold_constant,
     is_int_literal,
     is_literal,
     is_scalar,
     once,
+    simple,
     wrapped,
 )
 from runner.backends.engine.standard import STANDARD
@@ -54,6 +56,8 @@ from runner.backends.engine.values import (
     REAL_LITERAL,
     Elementary,
     duration_literal,
+    holds_every_value,
+    real_to_int_helper,
     wrapper_source,
     wraps_each_operation,
 )
@@ -418,7 +422,7 @@ class ExpressionCompiler:
         if t.kind == "real":
             if op == "MOD":
                 raise self.fail(node, "MOD needs integers")
-            text = f"_fdiv({a}, {b})" if op == "/" else f"({a} {op} {b})"
+            text = self._real_division(a, b) if op == "/" else f"({a} {op} {b})"
             if t.bits == 64:
                 return Expr(text, t)
             # float op float is float in C, rounded at once; as soon as a double
@@ -426,7 +430,7 @@ class ExpressionCompiler:
             # computes in double and rounds only on the store.
             in_float = all(x.clean and x.type is not REAL_LITERAL for x in (left, right))
             if in_float:
-                return Expr(f"_f32{text}" if text.startswith("(") else f"_f32({text})", t)
+                return Expr(f32_text(text), t)
             return Expr(text, t, clean=False)
         # integers and bit strings
         unsigned = t.kind == "bits" or (t.kind == "int" and not t.signed)
@@ -449,6 +453,18 @@ class ExpressionCompiler:
         if wraps_each_operation(t):
             return Expr(wrapped(t, text), t)
         return Expr(text, t, clean=False)
+
+    def _real_division(self, a: str, b: str) -> str:
+        """``runtime._fdiv(a, b)`` inline: Python's ``/`` for a divisor other
+        than zero (NaN and infinities divide as in C), the helper for a zero.
+        ``a`` is evaluated before ``b``, as the call evaluates them; a plain
+        variable or literal ``a`` is read after ``b`` only when ``b`` calls no
+        FUNCTION (which could change it through a VAR_IN_OUT)."""
+        tb = self.temp()
+        if simple(a) and "F_" not in b:
+            return f"({a} / {tb} if ({tb} := {b}) else _fdiv({a}, {tb}))"
+        ta = self.temp()
+        return f"({ta} / {tb} if (({ta} := {a}) or 1) and ({tb} := {b}) else _fdiv({ta}, {tb}))"
 
     def _e_FunctionCall(self, node) -> Expr:
         name = self._callee(node)
@@ -537,28 +553,32 @@ class ExpressionCompiler:
         sk, dk = src.kind, dst.kind
         ints = ("int", "bits")
         if (sk in ints and dk in ints) or (sk == "bool" and dk in ints):
-            return Expr(wrapped(dst, f"int({a})" if sk == "bool" else a), dst)
+            value = f"int({a})" if sk == "bool" else a
+            if holds_every_value(dst, src):
+                return Expr(value, dst)
+            return Expr(wrapped(dst, value), dst)
         if sk in ints and dk == "bool":
             return Expr(f"({a} != 0)", BOOL)
         if sk in ints and dk == "real" and dst.bits == 32:
             # within +-2**24 every integer is a float32: only beyond it round
             first, again = once(self, a)
             return Expr(
-                f"({again} + 0.0 if -16777216 <= {first} <= 16777216 else _f32(float({again})))",
+                f"({again} + 0.0 if -16777216 <= {first} <= 16777216 "
+                f"else {f32_text(f'float({again})')})",
                 dst,
             )
         if sk in ints + ("bool",) and dk == "real":
-            return Expr(f"_f32(float({a}))" if dst.bits == 32 else f"float({a})", dst)
+            return Expr(f32_text(f"float({a})") if dst.bits == 32 else f"float({a})", dst)
         if sk == "real" and dk in ints:
-            return Expr(f"_r2i({a}, {dst.bits}, {dst.signed and dk == 'int'})", dst)
+            return Expr(f"{real_to_int_helper(dst)}({a})", dst)
         if sk == "real" and dk == "real":
-            return Expr(f"_f32({a})" if dst.bits == 32 else a, dst)
+            return Expr(f32_text(a) if dst.bits == 32 else a, dst)
         if sk == "real" and dk == "bool":
-            return Expr(f"(_r2i({a}, 8, False) != 0)", BOOL)
+            return Expr(f"({real_to_int_helper(ELEMENTARY['USINT'])}({a}) != 0)", BOOL)
         if sk == "time" and dk in ints:
             return Expr(wrapped(dst, f"({a})[0]"), dst)  # matiec: tv_sec
         if sk == "time" and dk == "real":
-            return Expr(f"_t2r({a})" if dst.bits == 64 else f"_f32(_t2r({a}))", dst)
+            return Expr(f"_t2r({a})" if dst.bits == 64 else f32_text(f"_t2r({a})"), dst)
         if sk in ints and dk == "time":
             return Expr(f"({a}, 0)", TIME)  # matiec: whole seconds
         if sk == "real" and dk == "time":

@@ -14,6 +14,7 @@ the runtime's helpers and the native FBs (``stdlib.py``) of a fresh clock.
 from __future__ import annotations
 
 import traceback
+from array import array
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import CodeType
@@ -70,6 +71,7 @@ class CompiledProgram:
 def instantiate(record: ModuleRecord) -> CompiledProgram:
     """Execute the record's module and return a fresh instance of its PROGRAM."""
     namespace: dict = dict(runtime.NAMESPACE)
+    namespace["_F32"] = array("f", [0.0])  # this module's own rounding cell
     clock = stdlib.Clock()
     for name, (cls, body) in stdlib.native_blocks(clock).items():
         namespace[f"C_{name}"] = cls

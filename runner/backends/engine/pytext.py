@@ -22,6 +22,7 @@ from runner.backends.engine.types import (
 )
 from runner.backends.engine.values import (
     ELEMENTARY,
+    F32_TEMPLATE,
     Elementary,
     wrap,
     wrapper_source,
@@ -103,19 +104,40 @@ class Emitter:
         self.origins.append(self.origin)
 
 
+def f32_text(code: str) -> str:
+    """``code`` rounded to float32 (values.F32_TEMPLATE)."""
+    return F32_TEMPLATE.format(code)
+
+
+def _is_cell(node: ast.expr) -> bool:
+    return isinstance(node, ast.Name) and node.id == "_F32"
+
+
+def _is_zero(node: ast.expr) -> bool:
+    return isinstance(node, ast.Constant) and type(node.value) is int and node.value == 0
+
+
 def f32_operand(code: str) -> str | None:
-    """``X`` when ``code`` is exactly one call ``_f32(X)``, else None."""
-    if not code.startswith("_f32("):
+    """``X`` when ``code`` is exactly one rounding ``f32_text(X)``, else None."""
+    if not code.startswith("(_si(_F32, 0, ") and not code.startswith("((_si(_F32, 0, "):
         return None
-    call = ast.parse(code, mode="eval").body
+    expr = ast.parse(code, mode="eval").body
+    if not (isinstance(expr, ast.BoolOp) and isinstance(expr.op, ast.Or) and len(expr.values) == 2):
+        return None
+    call, read = expr.values
     if (
         isinstance(call, ast.Call)
         and isinstance(call.func, ast.Name)
-        and call.func.id == "_f32"
-        and len(call.args) == 1
+        and call.func.id == "_si"
+        and len(call.args) == 3
         and not call.keywords
+        and _is_cell(call.args[0])
+        and _is_zero(call.args[1])
+        and isinstance(read, ast.Subscript)
+        and _is_cell(read.value)
+        and _is_zero(read.slice)
     ):
-        return ast.get_source_segment(code, call.args[0])
+        return ast.get_source_segment(code, call.args[2])
     return None
 
 

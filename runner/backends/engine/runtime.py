@@ -6,6 +6,7 @@ Each mirrors one C construct of matiec's output; ``values.py`` explains why.
 from __future__ import annotations
 
 import math
+import operator
 from array import array
 from typing import Any
 
@@ -17,6 +18,8 @@ from runner.backends.engine.values import (
     c_trunc,
     f32,
     real_to_int,
+    real_to_int_helper,
+    real_to_int_of,
     time_add,
     time_cmp,
     time_div,
@@ -144,11 +147,22 @@ def _init(obj, **members):
     return obj
 
 
-#: What the generated module sees.  ``_F32`` is the cell of ``compile.store``'s
-#: inline float32 rounding (a store into an array of C floats rounds as f32 does).
+#: What the generated module sees.  ``_F32`` is the cell of the inline float32
+#: rounding (values.F32_TEMPLATE, and ``statements.store``'s two statements; a
+#: store into an array of C floats rounds as f32 does): each instantiated module
+#: is given a cell of its own (``module.instantiate``), so that programs run by
+#: two threads never share one between its store and its read.
 NAMESPACE = {
     "_f32": f32,
     "_F32": array("f", [0.0]),
+    "_si": operator.setitem,
+    "_msqrt": math.sqrt,
+    "_nan": math.nan,
+    **{
+        real_to_int_helper(t): real_to_int_of(t)
+        for t in ELEMENTARY.values()
+        if t.kind in ("int", "bits")
+    },
     "_oob": _oob,
     "_idiv": _idiv,
     "_imod": c_mod,

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 from runner.backends.engine.pytext import (
     BOOL,
     Expr,
+    f32_text,
     once,
     simple,
     wrapped,
@@ -106,7 +107,10 @@ def _sqrt(c: PouCompiler, node, args: list[Expr]) -> Expr:
     if t.kind != "real":
         raise c.fail(node, "SQRT needs REAL or LREAL")
     a = c.convert(args[0], t, node, "pass")
-    return Expr(f"_f32(_sqrt({a}))" if t.bits == 32 else f"_sqrt({a})", t)
+    # runtime._sqrt inline: NaN below zero (and for NaN), math.sqrt otherwise
+    tmp = c.temp()
+    root = f"(_msqrt({tmp}) if ({tmp} := {a}) >= 0.0 else _nan)"
+    return Expr(f32_text(root) if t.bits == 32 else root, t)
 
 
 def _move(c: PouCompiler, node, args: list[Expr]) -> Expr:

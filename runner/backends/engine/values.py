@@ -90,6 +90,13 @@ def wrap(value: int, bits: int, signed: bool) -> int:
     return value
 
 
+#: float32 rounding as an expression (``{}`` for the operand): the value stored
+#: into the generated module's one-element array of C floats (a store into a C
+#: float rounds as :func:`f32` does) and read back; ``operator.setitem`` returns
+#: None, so ``or`` gives the read.  Measured, about two thirds of a call of f32.
+F32_TEMPLATE = "(_si(_F32, 0, {}) or _F32[0])"
+
+
 def wrapper_source(t: Elementary) -> str | None:
     """A Python expression template (``{}`` for the operand) storing into ``t``.
 
@@ -107,10 +114,24 @@ def wrapper_source(t: Elementary) -> str | None:
     if t.kind == "bits":
         return f"(({{}}) & {(1 << t.bits) - 1})"
     if t.kind == "real" and t.bits == 32:
-        return "_f32({})"
+        return F32_TEMPLATE
     if t.kind == "bool":
         return "bool({})"
     return None
+
+
+def value_range(t: Elementary) -> tuple[int, int]:
+    """The least and the greatest value an integer or bit-string type holds
+    (every store wraps into them)."""
+    if t.kind == "int" and t.signed:
+        return -(1 << (t.bits - 1)), (1 << (t.bits - 1)) - 1
+    return 0, (1 << t.bits) - 1
+
+
+def holds_every_value(wide: Elementary, narrow: Elementary) -> bool:
+    """True when every value of ``narrow`` is one of ``wide`` (no wrap needed)."""
+    (lo, hi), (nlo, nhi) = value_range(wide), value_range(narrow)
+    return lo <= nlo and nhi <= hi
 
 
 def c_div(a: int, b: int) -> int:
@@ -145,6 +166,37 @@ def real_to_int(x: float, t: Elementary) -> int:
     else:
         n = 0
     return wrap(n, t.bits, t.signed)
+
+
+def real_to_int_helper(t: Elementary) -> str:
+    """The runtime's name of ``REAL_TO_<t>`` (see :func:`real_to_int_of`)."""
+    return f"_r2i_{'s' if t.signed and t.kind == 'int' else 'u'}{t.bits}"
+
+
+def real_to_int_of(t: Elementary):
+    """:func:`real_to_int` for one target type, with its common case inline: a
+    finite ``x +- 0.5`` whose truncation lies in the type's range (and in LINT's) is truncated
+    by ``int`` (C's cast there), an exact .5 going to even; every other value
+    (NaN, infinities, beyond the range) takes real_to_int itself."""
+    signed = t.signed and t.kind == "int"
+    lo = float(-(1 << (t.bits - 1))) - 1.0 if signed else -1.0
+    # and within C's conversion to LINT (c_trunc), which real_to_int goes through
+    hi = min(float(1 << (t.bits - 1)) if signed else float(1 << t.bits), 2.0**63)
+
+    def convert(x: float) -> int:
+        if x >= 0:
+            y = x + 0.5
+        elif signed:
+            y = x - 0.5
+        else:
+            return 0
+        if lo < y < hi:
+            n = int(y)
+            return c_div(n, 2) * 2 if n == y else n
+        return real_to_int(x, t)
+
+    convert.__name__ = real_to_int_helper(t)
+    return convert
 
 
 # ---------------------------------------------------------------------------
