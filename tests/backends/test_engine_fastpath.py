@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from codegen.errors import PickarmError
-from runner.backends.engine import EngineBackend, stdlib
+from runner.backends.engine import EngineBackend, inits, stdlib
 from runner.backends.engine.pytext import f32_operand, f32_text
 from runner.backends.engine.runtime import NAMESPACE, _limit, _max, _min
 from runner.backends.engine.values import (
@@ -768,3 +768,90 @@ def test_same_sources_give_the_same_module(tmp_path):
     first.load([path], 0.001)
     second.load([path], 0.001)
     assert first._program.source == second._program.source
+
+
+# ---------------------------------------------------------------- initial stores
+
+
+def _needed(body: str, *names: str) -> set[str]:
+    lines = ["    " + line for line in body.strip("\n").splitlines()]
+    return inits.needed(lines, names)
+
+
+@pytest.mark.parametrize(
+    "body, kept",
+    [
+        ("x = 1\ny = x", set()),
+        ("y = x\nx = 1", {"x"}),
+        ("x = x + 1", {"x"}),
+        ("if c:\n    x = 1\nelse:\n    x = 2\ny = x", set()),
+        ("if c:\n    x = 1\ny = x", {"x"}),
+        ("if c:\n    x = 1\nelif d:\n    x = 2\nreturn x", {"x"}),
+        ("if c:\n    x = 1\nelif d:\n    x = 2\nelse:\n    x = 3\nreturn x", set()),
+        ("if x > 0:\n    x = 1", {"x"}),
+        ("while c:\n    x = 1\ny = x", {"x"}),
+        ("while c:\n    y = x\n    x = 1", {"x"}),
+        ("while x < 3:\n    x = 1", {"x"}),
+        ("while c:\n    if d:\n        break\n    x = 1\ny = x", {"x"}),
+        ("f(x)", {"x"}),
+        ("s.A = x", {"x"}),
+        ("x.A = 1", {"x"}),
+        ("t[x] = 1", {"x"}),
+        ("return x", {"x"}),
+        ("if c:\n    return 0\nx = 1\nreturn x", set()),
+        ("y = (x := 1)\nreturn x", {"x"}),
+        ("x += 1", {"x"}),
+        ("pass", set()),
+        ("y = 1", set()),
+    ],
+)
+def test_an_initial_store_is_left_out_only_where_no_read_can_see_it(body, kept):
+    assert _needed(body, "x") == kept
+
+
+def test_temporaries_keep_the_initial_store_a_path_reads(tmp_path):
+    b = load(
+        tmp_path,
+        """
+FUNCTION Pick : INT
+VAR_INPUT C : BOOL; END_VAR
+VAR K : INT := 7; J : INT; END_VAR
+IF C THEN
+  Pick := K;
+END_IF;
+J := 2;
+K := J;
+END_FUNCTION
+FUNCTION_BLOCK Fb
+VAR_INPUT C : BOOL; END_VAR
+VAR_OUTPUT Q, R : INT; END_VAR
+VAR_TEMP T, U : INT; END_VAR
+IF C THEN
+  T := 5;
+END_IF;
+U := 3;
+Q := T;
+R := U;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR
+  C : BOOL;
+  A, B, X, Y : INT;
+  F : Fb;
+END_VAR
+F(C := C);
+X := F.Q;
+Y := F.R;
+A := Pick(C);
+B := Pick(NOT C);
+C := NOT C;
+END_PROGRAM
+""",
+    )
+    source = b._program.source
+    assert "v_T = 0" in source and "v_U = 0" not in source
+    assert "v_K = 7" in source and "v_J = 0" not in source and "r_ = 0" in source
+    b.scan()
+    assert (b.read("X"), b.read("Y"), b.read("A"), b.read("B")) == (0, 3, 0, 7)
+    b.scan()
+    assert (b.read("X"), b.read("Y"), b.read("A"), b.read("B")) == (5, 3, 7, 0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from codegen.errors import PickarmError
 from codegen.st.format import GeneratedTables
+from runner.backends.engine import inits
 from runner.backends.engine.declarations import Declarations, SourceUnit
 from runner.backends.engine.module import MODULE_NAME, IoPoint, ModuleRecord
 from runner.backends.engine.pytext import Emitter, default_code, is_scalar
@@ -112,7 +113,10 @@ class ModuleBuilder:
         out = self.out
         out.line(f"def B_{pou.key}(s):")
         out.depth += 1
+        read = inits.needed(body.lines, [f"v_{var.key}" for var in temps])
         for var in temps:  # matiec sets every VAR_TEMP to zero at every call
+            if f"v_{var.key}" not in read:
+                continue  # every path assigns it before it reads it
             out.origin = f"{pou.file}:{var.line}" if var.line else None
             out.line(f"v_{var.key} = {comp.init_code(var.type, var.init)}")
         out.origin = None
@@ -141,13 +145,21 @@ class ModuleBuilder:
             if p.section == "input" and not is_scalar(p.type):
                 out.line(f"v_{p.key} = _copy(v_{p.key})")  # C passes arrays/structs by value
         assert pou.return_type is not None  # a FUNCTION returns a value
-        out.line(f"r_ = {default_code(pou.return_type)}")
-        for var in pou.vars.values():
-            if var.section not in ("input", "in_out"):
-                out.origin = f"{pou.file}:{var.line}" if var.line else out.origin
+        body = Emitter()
+        body.depth = out.depth
+        body.origin = out.origin
+        comp.statements(body, pou.node.body)
+        body.line(comp.return_text())
+        local = [v for v in pou.vars.values() if v.section not in ("input", "in_out")]
+        read = inits.needed(body.lines, ["r_", *(f"v_{v.key}" for v in local)])
+        if "r_" in read:
+            out.line(f"r_ = {default_code(pou.return_type)}")
+        for var in local:
+            out.origin = f"{pou.file}:{var.line}" if var.line else out.origin
+            if f"v_{var.key}" in read:
                 out.line(f"v_{var.key} = {comp.init_code(var.type, var.init)}")
-        comp.statements(out, pou.node.body)
-        out.line(comp.return_text())
+        out.lines += body.lines
+        out.origins += body.origins
         out.depth -= 1
         out.line("")
 

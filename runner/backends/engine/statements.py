@@ -9,6 +9,7 @@ construct outside the subset is refused with ``FILE:LINE: unsupported ...``.
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from blark import transform as tf
@@ -37,6 +38,10 @@ from runner.backends.engine.values import (
     INT_LITERAL,
     Elementary,
 )
+
+#: A Python name (a local or the instance): a structure copied from or into it
+#: needs no temporary of its own.
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 
 
 class PouCompiler(ExpressionCompiler):
@@ -122,9 +127,13 @@ class PouCompiler(ExpressionCompiler):
         if members is None:
             out.line(f"_assign({dst}, {src})")
             return
-        d, s = self.temp(), self.temp()
-        out.line(f"{d} = {dst}")
-        out.line(f"{s} = {src}")
+        d, s = dst, src
+        if not IDENTIFIER.fullmatch(d):  # evaluated once, the destination first
+            d = self.temp()
+            out.line(f"{d} = {dst}")
+        if not IDENTIFIER.fullmatch(s):
+            s = self.temp()
+            out.line(f"{s} = {src}")
         for key in members:
             out.line(f"{d}.{key} = {s}.{key}")
 
