@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 
 from codegen.errors import PickarmError
-from runner.backends.engine import EngineBackend, inits, stdlib
+from runner.backends.engine import EngineBackend, inits, statements, stdlib
 from runner.backends.engine.pytext import f32_operand, f32_text
-from runner.backends.engine.runtime import NAMESPACE, _limit, _max, _min
+from runner.backends.engine.runtime import NAMESPACE, ScanFault, _limit, _max, _min
 from runner.backends.engine.values import (
     ELEMENTARY,
     f32,
@@ -855,3 +855,103 @@ END_PROGRAM
     assert (b.read("X"), b.read("Y"), b.read("A"), b.read("B")) == (0, 3, 0, 7)
     b.scan()
     assert (b.read("X"), b.read("Y"), b.read("A"), b.read("B")) == (5, 3, 7, 0)
+
+
+# ---------------------------------------------------------------- FB bodies written out
+
+NESTED = """
+FUNCTION_BLOCK Inner
+VAR_INPUT Go : BOOL; K : INT; END_VAR
+VAR_IN_OUT T : ARRAY[1..3] OF INT; END_VAR
+VAR_OUTPUT Q : BOOL; N : INT; END_VAR
+VAR Edge : R_TRIG; Count : INT; END_VAR
+VAR_TEMP Tmp : INT; END_VAR
+Edge(CLK := Go);
+IF Edge.Q THEN
+  Count := Count + 1;
+  Tmp := K;
+END_IF;
+T[1 + Count MOD 3] := T[1 + Count MOD 3] + Tmp;
+Q := Edge.Q;
+N := Count;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK Early
+VAR_INPUT Go : BOOL; END_VAR
+VAR_OUTPUT N : INT; END_VAR
+IF NOT Go THEN
+  RETURN;
+END_IF;
+N := N + 1;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK Outer
+VAR_INPUT Go : BOOL; K : INT; END_VAR
+VAR_OUTPUT Sum : INT; END_VAR
+VAR A, B : Inner; E : Early; Table : ARRAY[1..3] OF INT; END_VAR
+A(Go := Go, K := K, T := Table);
+B(Go := NOT Go, K := K + 1, T := Table);
+E(Go := Go);
+Sum := A.N + B.N + E.N + Table[1] + Table[2] + Table[3];
+END_FUNCTION_BLOCK
+
+PROGRAM P
+VAR Go : BOOL; K : INT; O : Outer; Sum : INT; END_VAR
+O(Go := Go, K := K);
+Sum := O.Sum;
+END_PROGRAM
+"""
+
+
+def _state(obj):
+    if isinstance(obj, list):
+        return [_state(v) for v in obj]
+    slots = getattr(type(obj), "__slots__", None)
+    if slots is not None:
+        return {n: _state(getattr(obj, n)) for n in slots}
+    return obj
+
+
+def test_fb_bodies_written_out_in_the_caller_behave_as_called(tmp_path, monkeypatch):
+    inline = load(tmp_path, NESTED, "inline.st")
+    body = inline._program.source.split("def B_P(s):")[1]
+    assert "B_OUTER(" not in body and "B_INNER(" not in body
+    assert "B_EARLY(" in body  # a body with a RETURN is called
+    monkeypatch.setattr(statements, "INLINE_DEPTH", 0)
+    called = load(tmp_path, NESTED, "called.st")
+    assert "B_OUTER(" in called._program.source.split("def B_P(s):")[1]
+    rng = random.Random(5)
+    for _ in range(60):
+        go, k = rng.random() < 0.5, rng.randint(-40, 40)
+        for b in (inline, called):
+            b.write("Go", go)
+            b.write("K", k)
+            b.scan()
+        assert _state(inline._program.instance) == _state(called._program.instance)
+    assert inline.read("O.A.N") > 0 and inline.read("O.E.N") > 0
+
+
+def test_a_fault_in_a_written_out_body_names_its_own_line(tmp_path):
+    b = load(
+        tmp_path,
+        """
+FUNCTION_BLOCK Div
+VAR_INPUT D : INT; END_VAR
+VAR_OUTPUT Q : INT; T : TIME; END_VAR
+T := T#1s / D;
+Q := 10 / D;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR F : Div; D : INT := 1; Q : INT; END_VAR
+F(D := D);
+Q := F.Q;
+END_PROGRAM
+""",
+        "div.st",
+    )
+    assert "B_DIV(" not in b._program.source.split("def B_P(s):")[1]
+    b.scan()
+    b.write("D", 0)
+    # the TIME division raises in Python: its line is found from the traceback
+    with pytest.raises(ScanFault, match=r"div\.st:6: run-time fault"):
+        b.scan()

@@ -77,16 +77,29 @@ class ExpressionCompiler:
         ">=": ">=",
     }
 
-    def __init__(self, decls: Declarations, pou: PouType | None, path: str) -> None:
+    def __init__(
+        self,
+        decls: Declarations,
+        pou: PouType | None,
+        path: str,
+        instance: str = "s",
+        prefix: str = "",
+    ) -> None:
         self.decls = decls
         self.pou = pou
         self.path = path
         self.tmp = 0
         self.loop_depth = 0
         # In an FB or PROGRAM body: the variables bound to Python locals ``v_<KEY>``
-        # (program.local_variables) and those of them the body used.
+        # (names.local_variables) and those of them the body used.
         self.locals: frozenset[str] = frozenset()
         self.used: set[str] = set()
+        # The Python name of the instance whose body this is (``s``, the body's
+        # parameter, or the caller's local of it where the body is written out
+        # in its caller), and the prefix that keeps such a body's locals and
+        # temporaries apart from the caller's.
+        self.instance = instance
+        self.prefix = prefix
 
     # -- helpers ---------------------------------------------------------------
 
@@ -102,19 +115,22 @@ class ExpressionCompiler:
 
     def temp(self) -> str:
         self.tmp += 1
-        return f"_t{self.tmp}"
+        return f"_t{self.prefix}{self.tmp}"
 
     @property
     def in_function(self) -> bool:
         return self.pou is not None and self.pou.kind == "FUNCTION"
 
+    def local_name(self, var: VarDecl) -> str:
+        return f"v_{self.prefix}{var.key}"
+
     def var_code(self, var: VarDecl) -> str:
         if self.in_function or var.section == "temp":
-            return f"v_{var.key}"  # a VAR_TEMP lives for one call: a Python local
+            return self.local_name(var)  # a VAR_TEMP lives for one call: a Python local
         if var.key in self.locals:
             self.used.add(var.key)
-            return f"v_{var.key}"
-        return f"s.{var.key}"
+            return self.local_name(var)
+        return f"{self.instance}.{var.key}"
 
     # -- conversion on store ---------------------------------------------------
 

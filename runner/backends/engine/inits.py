@@ -13,6 +13,7 @@ loop's body may run no time at all.
 from __future__ import annotations
 
 import ast
+import textwrap
 from collections.abc import Iterable
 
 
@@ -60,8 +61,9 @@ def _flow(stmts: list[ast.stmt], name: str, assigned: bool) -> tuple[bool, bool]
 
 def needed(body_lines: Iterable[str], names: Iterable[str]) -> set[str]:
     """Of ``names``, the locals whose initial store a read of ``body_lines``
-    (the statements after the stores, indented one level) may see."""
-    tree = ast.parse("def body():\n" + "\n".join(body_lines) + "\n    pass\n")
+    (the statements after the stores, at any one indentation) may see."""
+    text = textwrap.indent(textwrap.dedent("\n".join(body_lines)), "    ")
+    tree = ast.parse("def body():\n" + text + "\n    pass\n")
     fn = tree.body[0]
     assert isinstance(fn, ast.FunctionDef)  # the wrapper just written
     return {name for name in names if _flow(fn.body, name, False)[0]}

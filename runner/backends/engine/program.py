@@ -15,6 +15,7 @@ from codegen.st.format import GeneratedTables
 from runner.backends.engine import inits
 from runner.backends.engine.declarations import Declarations, SourceUnit
 from runner.backends.engine.module import MODULE_NAME, IoPoint, ModuleRecord
+from runner.backends.engine.names import called_names
 from runner.backends.engine.pytext import Emitter, default_code, is_scalar
 from runner.backends.engine.statements import PouCompiler
 from runner.backends.engine.tables import native_function, table_functions
@@ -97,40 +98,22 @@ class ModuleBuilder:
         else:
             # a VAR_TEMP is a local of the body, not a member of the instance
             members = [v for v in pou.vars.values() if v.section != "temp"]
-            temps = [v for v in pou.vars.values() if v.section == "temp"]
             self._class(f"C_{pou.key}", members, comp)
-            self._body(pou, comp, members, temps)
+            self._body(pou, comp)
 
-    def _body(
-        self, pou: PouType, comp: PouCompiler, members: list[VarDecl], temps: list[VarDecl]
-    ) -> None:
-        """``B_<NAME>(s)``: the VAR_TEMP locals initialised, then the aggregates
-        the body uses bound to locals (:func:`local_variables`), then the statements."""
-        comp.locals = local_variables(pou)
-        body = Emitter()
-        body.depth = 1
-        comp.statements(body, pou.node.body)
+    def _body(self, pou: PouType, comp: PouCompiler) -> None:
+        """``B_<NAME>(s)``: the body of an FB or PROGRAM (``PouCompiler.emit_body``)."""
         out = self.out
+        out.origin = None
         out.line(f"def B_{pou.key}(s):")
         out.depth += 1
-        read = inits.needed(body.lines, [f"v_{var.key}" for var in temps])
-        for var in temps:  # matiec sets every VAR_TEMP to zero at every call
-            if f"v_{var.key}" not in read:
-                continue  # every path assigns it before it reads it
-            out.origin = f"{pou.file}:{var.line}" if var.line else None
-            out.line(f"v_{var.key} = {comp.init_code(var.type, var.init)}")
-        out.origin = None
-        for var in members:
-            if var.key in comp.used:
-                out.line(f"v_{var.key} = s.{var.key}")
+        comp.emit_body(out)
         out.depth -= 1
-        out.lines += body.lines
-        out.origins += body.origins
         out.line("")
 
     def _scan_calls(self, pou: PouType) -> None:
         """Emit the FUNCTIONs a body calls before it (they are module globals anyway)."""
-        for key in _called_names(pou.node.body):
+        for key in called_names(pou.node.body):
             fn = self.decls.function(key)
             if fn is not None:
                 self.need_pou(fn)
@@ -162,85 +145,6 @@ class ModuleBuilder:
         out.origins += body.origins
         out.depth -= 1
         out.line("")
-
-
-#: An aggregate used only inside nested statements is bound to a local when
-#: named at least this often: a local costs one load on every call, taken or not.
-NESTED_USES = 4
-
-
-def local_variables(pou: PouType) -> frozenset[str]:
-    """The variables of an FB or PROGRAM body bound to Python locals: the arrays,
-    structures and FB instances that a top-level statement names, or that the
-    body names NESTED_USES times or more.  The body never rebinds an aggregate
-    (a store into one copies in place; only a caller binds a VAR_IN_OUT), so the
-    local is the attribute's object for the whole call and needs no store back.
-    Scalars stay attributes: measured, loading them on entry and storing them
-    on exit costs more than their accesses save.  (A VAR_TEMP is a local anyway.)"""
-    uses = _name_uses(pou.node.body)
-    return frozenset(
-        v.key
-        for v in pou.vars.values()
-        if not is_scalar(v.type)
-        and v.section != "temp"
-        and v.key in uses
-        and (uses[v.key][1] or uses[v.key][0] >= NESTED_USES)
-    )
-
-
-def _name_uses(body) -> dict[str, tuple[int, bool]]:
-    """Per simple name under a body (upper-cased): how often it occurs, and
-    whether it occurs outside the statement lists nested in the top-level
-    statements (in the part every call evaluates, such as an IF's condition)."""
-    # start-up: blark only where the engine parses or reads its trees
-    from blark import transform as tf
-
-    uses: dict[str, tuple[int, bool]] = {}
-
-    def walk(obj, top: bool, depth: int = 0) -> None:
-        if depth > 200:
-            return
-        if isinstance(obj, tf.SimpleVariable):
-            key = str(obj.name).upper()
-            count, seen_top = uses.get(key, (0, False))
-            uses[key] = (count + 1, seen_top or top)
-        if isinstance(obj, tf.StatementList):
-            top = False
-        if isinstance(obj, list):
-            for x in obj:
-                walk(x, top, depth + 1)
-        elif hasattr(obj, "__dataclass_fields__"):
-            for name in obj.__dataclass_fields__:
-                if name != "meta":
-                    walk(getattr(obj, name), top, depth + 1)
-
-    for stmt in body.statements if body is not None else []:
-        walk(stmt, True)
-    return uses
-
-
-def _called_names(node) -> set[str]:
-    """Names of everything called anywhere under a blark node."""
-    # start-up: blark only where the engine parses or reads its trees
-    from blark import transform as tf
-
-    found: set[str] = set()
-
-    def walk(obj, depth=0):
-        if depth > 200:
-            return
-        if isinstance(obj, tf.FunctionCall) and isinstance(obj.name, tf.SimpleVariable):
-            found.add(str(obj.name.name).upper())
-        if isinstance(obj, list):
-            for x in obj:
-                walk(x, depth + 1)
-        elif hasattr(obj, "__dataclass_fields__"):
-            for name in obj.__dataclass_fields__:
-                if name != "meta":
-                    walk(getattr(obj, name), depth + 1)
-
-    walk(node)
-    return found
 
 
 # ---------------------------------------------------------------------------

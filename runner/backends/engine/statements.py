@@ -14,11 +14,12 @@ from typing import Any
 
 from blark import transform as tf
 
-from runner.backends.engine import stdlib
+from runner.backends.engine import inits, stdlib
 from runner.backends.engine.declarations import (
     upper_key,
 )
 from runner.backends.engine.expressions import ExpressionCompiler
+from runner.backends.engine.names import has_return, local_variables
 from runner.backends.engine.pytext import (
     BOOL,
     Emitter,
@@ -44,8 +45,50 @@ from runner.backends.engine.values import (
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z_0-9]*")
 
 
+#: How deep FB bodies are written out in their callers' bodies; a body deeper
+#: than this is called.
+INLINE_DEPTH = 8
+
+
 class PouCompiler(ExpressionCompiler):
     """Compiles the body of one POU (or a struct's initialiser) to Python."""
+
+    def emit_body(self, out: Emitter) -> None:
+        """The body of an FB or PROGRAM at ``out``'s depth: its VAR_TEMP locals
+        initialised (where a read can see the initial value, :mod:`.inits`),
+        the aggregates it uses bound to locals (:func:`names.local_variables`),
+        then its statements."""
+        pou = self.pou
+        assert pou is not None and pou.node is not None  # a body of the loaded ST
+        self.locals = local_variables(pou)
+        body = Emitter()
+        body.depth = out.depth
+        self.statements(body, pou.node.body)
+        temps = [v for v in pou.vars.values() if v.section == "temp"]
+        read = inits.needed(body.lines, [self.local_name(v) for v in temps])
+        for var in temps:  # matiec sets every VAR_TEMP to zero at every call
+            if self.local_name(var) in read:
+                out.origin = f"{pou.file}:{var.line}" if var.line else None
+                out.line(f"{self.local_name(var)} = {self.init_code(var.type, var.init)}")
+        out.origin = None
+        for var in pou.vars.values():
+            if var.section != "temp" and var.key in self.used:
+                out.line(f"{self.local_name(var)} = {self.instance}.{var.key}")
+        out.lines += body.lines
+        out.origins += body.origins
+
+    def inline_block(self, out: Emitter, fb: PouType, inst: str) -> bool:
+        """Write the body of ``fb`` out in place of a call on the instance held
+        by the local ``inst``: the same statements on the same instance, with
+        locals and temporaries of their own; False (call it) for a body with a
+        RETURN or nested too deep."""
+        depth = self.prefix.count("_")
+        if fb.node is None or depth >= INLINE_DEPTH or has_return(fb.node.body):
+            return False
+        self.tmp += 1
+        sub = PouCompiler(self.decls, fb, fb.file, inst, f"{self.prefix}{self.tmp}_")
+        sub.emit_body(out)
+        return True
 
     def statements(self, out: Emitter, stmts) -> None:
         body = stmts.statements if stmts is not None else []
@@ -212,7 +255,7 @@ class PouCompiler(ExpressionCompiler):
         fb = var.type
         assert isinstance(fb, PouType)  # called for a function block instance
         inst = self.var_code(var)
-        if not inst.startswith("v_"):
+        if not IDENTIFIER.fullmatch(inst):
             inst = self.temp()
             out.line(f"{inst} = {self.var_code(var)}")
         copy_back = []
@@ -258,8 +301,9 @@ class PouCompiler(ExpressionCompiler):
         if fb.native and fb.key in stdlib.INLINE_BODIES:
             for line in stdlib.INLINE_BODIES[fb.key]:
                 out.line(line.format(s=inst))
-        else:
+        elif fb.native or not self.inline_block(out, fb, inst):
             out.line(f"B_{fb.key}({inst})")
+        out.origin = self.where(stmt)
         for param, target_node in copy_back:
             dst = self.target(target_node)
             value = Expr(f"{inst}.{param.key}", param.type)
