@@ -2,10 +2,12 @@
 
 Each shortcut the compiler or the process image takes (inline R_TRIG/F_TRIG,
 range-tested signed wrapping, inline MAX/MIN/LIMIT, integer-to-REAL without a
-rounding call, float32 rounding through the runtime's cell, the generated input
-writer and output reader, aggregates bound to locals, flat structures copied
-member by member) is checked against the general helper it replaces, on
-boundary values and on seeded random ones."""
+rounding call, float32 rounding through the runtime's cell, REAL division and
+SQRT inline, REAL_TO_<int> per type, widening conversions without a wrap, the
+generated input writer and output reader, aggregates bound to locals, flat
+structures copied member by member, initial stores no read can see left out,
+FB bodies written out in their callers) is checked against the general form it
+replaces, on boundary values and on seeded random ones."""
 
 from __future__ import annotations
 

@@ -6,9 +6,12 @@ operations, wrapping of 32/64-bit integers after every operation and of every
 integer on store, C division and MOD, matiec's TIME pairs.  Nothing is looked up
 by name at scan time.  Where a call of a runtime helper costs more than its work
 (the scan is dominated by interpreter overhead per call), the same operation is
-written out inline: an integer to REAL within +-2**24 (exact there), OR of
-equalities with constants as one ``in`` (enumerations too), and the standard
-functions' forms of :mod:`runner.backends.engine.standard`.  tests/backends/test_engine_fastpath.py
+written out inline: float32 rounding (a store into a C float read back),
+REAL division (Python's ``/`` unless the divisor is zero), an integer to REAL
+within +-2**24 (exact there), REAL to an integer through a helper per type
+with its common case first, a widening integer conversion without a wrap, OR
+of equalities with constants as one ``in`` (enumerations too), and the
+standard functions' forms of :mod:`runner.backends.engine.standard`.  tests/backends/test_engine_fastpath.py
 checks each form against the helper it replaces.
 """
 

@@ -3,7 +3,9 @@
 Assignments (a structure of elementary members, such as a pulse output's
 registers, copied member by member in place; the final float32 rounding of a
 store through the runtime's cell), calls of FUNCTIONs and FB instances (R_TRIG
-and F_TRIG bodies inline), IF, CASE, FOR, WHILE, REPEAT, EXIT and RETURN.  A
+and F_TRIG bodies inline; the body of an FB of the loaded ST written out in its
+caller's, on the same instance, unless it has a RETURN), IF, CASE, FOR, WHILE,
+REPEAT, EXIT and RETURN.  A
 construct outside the subset is refused with ``FILE:LINE: unsupported ...``.
 """
 
