@@ -68,7 +68,7 @@ def record(trace: Path, rows: int) -> None:
         scans.append((backend.scans * backend.tick_ns, tuple(getattr(s, n) for n in inputs)))
         scan()
 
-    backend.load, backend.scan = recording_load, recording_scan  # type: ignore[method-assign]
+    backend.load, backend.scan = recording_load, recording_scan  # type: ignore[method-assign,assignment]
     options = sim.SimOptions(rows=rows, build_dir=Path("build") / "sim", loop="python")
     sim.simulate(config, options, backend=backend, sim_plan=sim_plan_for(config))
     with open(trace, "wb") as fh:
