@@ -897,42 +897,10 @@ E(Go := Go);
 Sum := A.N + B.N + E.N + Table[1] + Table[2] + Table[3];
 END_FUNCTION_BLOCK
 
-FUNCTION Half : INT
-VAR_INPUT X : INT; END_VAR
-IF X > 0 THEN
-  Half := X / 2;
-END_IF;
-END_FUNCTION
-
-FUNCTION Tally : INT
-VAR_INPUT V : ARRAY[1..3] OF INT; G : BOOL; END_VAR
-VAR_IN_OUT W : ARRAY[1..3] OF INT; END_VAR
-VAR I : INT; Acc : INT := 1; END_VAR
-V[1] := V[1] + 100;
-FOR I := 1 TO 3 DO
-  Acc := Acc + V[I] + Half(X := W[I]);
-END_FOR;
-W[2] := W[2] + 1;
-IF G THEN
-  RETURN;
-END_IF;
-Tally := Acc;
-END_FUNCTION
-
-FUNCTION Twice : INT
-VAR_INPUT X : INT; END_VAR
-VAR T : INT; END_VAR
-T := Half(X := X);
-Twice := T + T;
-END_FUNCTION
-
 PROGRAM P
-VAR Go : BOOL; K : INT; O : Outer; Sum : INT; A, B : ARRAY[1..3] OF INT; F, G : INT; END_VAR
+VAR Go : BOOL; K : INT; O : Outer; Sum : INT; END_VAR
 O(Go := Go, K := K);
 Sum := O.Sum;
-A[1 + (K + 60) MOD 3] := K;
-F := Twice(X := K) + Tally(V := A, G := Go, W := B);
-G := Twice(X := F);
 END_PROGRAM
 """
 
@@ -951,14 +919,10 @@ def test_fb_bodies_written_out_in_the_caller_behave_as_called(tmp_path, monkeypa
     body = inline._program.source.split("def B_P(s):")[1]
     assert "B_OUTER(" not in body and "B_INNER(" not in body
     assert "B_EARLY(" in body  # a body with a RETURN is called
-    # the whole value of an assignment is written out; a call inside an
-    # expression, and a FUNCTION with a RETURN, are called
-    assert body.count("F_TWICE(") == 1 and "F_HALF(" not in body and "F_TALLY(" in body
     monkeypatch.setattr(statements, "INLINE_DEPTH", 0)
     called = load(tmp_path, NESTED, "called.st")
     assert "B_OUTER(" in called._program.source.split("def B_P(s):")[1]
     rng = random.Random(5)
-    results = set()
     for _ in range(60):
         go, k = rng.random() < 0.5, rng.randint(-40, 40)
         for b in (inline, called):
@@ -966,9 +930,7 @@ def test_fb_bodies_written_out_in_the_caller_behave_as_called(tmp_path, monkeypa
             b.write("K", k)
             b.scan()
         assert _state(inline._program.instance) == _state(called._program.instance)
-        results.add((inline.read("F") != 0, inline.read("G") != 0))
     assert inline.read("O.A.N") > 0 and inline.read("O.E.N") > 0
-    assert (True, True) in results and inline.read("B")[1] == 60
 
 
 def test_a_fault_in_a_written_out_body_names_its_own_line(tmp_path):

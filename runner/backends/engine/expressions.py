@@ -124,11 +124,6 @@ class ExpressionCompiler:
     def in_function(self) -> bool:
         return self.pou is not None and self.pou.kind == "FUNCTION"
 
-    @property
-    def result_name(self) -> str:
-        """The Python local of a FUNCTION's result."""
-        return f"r_{self.prefix}"
-
     def local_name(self, var: VarDecl) -> str:
         return f"v_{self.prefix}{var.key}"
 
@@ -247,7 +242,7 @@ class ExpressionCompiler:
         pou = self.pou
         if pou is not None:
             if pou.kind == "FUNCTION" and key == pou.key:
-                return Expr(self.result_name, pou.return_type)
+                return Expr("r_", pou.return_type)
             var = pou.vars.get(key)
             if var is not None:
                 if var.section == "constant" and is_scalar(var.type) and var.init is not None:

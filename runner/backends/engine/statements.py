@@ -26,7 +26,6 @@ from runner.backends.engine.pytext import (
     BOOL,
     Emitter,
     Expr,
-    default_code,
     f32_operand,
     flat_members,
     is_scalar,
@@ -147,43 +146,6 @@ class PouCompiler(ExpressionCompiler):
                     )
         return target
 
-    def inline_function(self, out: Emitter, call, fn: PouType) -> Expr | None:
-        """The body of the FUNCTION ``fn`` written out in place of ``call``, the
-        whole value of an assignment: its arguments evaluated in the order the
-        call evaluates them into locals of its own (a structure or array input
-        copied, as C passes it by value; a VAR_IN_OUT bound), its locals
-        initialised where a read can see it, its statements; returns its
-        result's local.  None (call it) for a table's FUNCTION, a body with a
-        RETURN, or nested too deep."""
-        depth = self.prefix.count("_")
-        if fn.native or fn.node is None or depth >= INLINE_DEPTH or has_return(fn.node.body):
-            return None
-        args = self._function_args(call, fn)
-        self.tmp += 1
-        sub = PouCompiler(self.decls, fn, fn.file, prefix=f"{self.prefix}{self.tmp}_")
-        for param, arg in zip(fn.params, args, strict=True):
-            by_value = param.section == "input" and not is_scalar(param.type)
-            out.line(f"{sub.local_name(param)} = {f'_copy({arg})' if by_value else arg}")
-        body = Emitter()
-        body.depth = out.depth
-        sub.statements(body, fn.node.body)
-        local = [v for v in fn.vars.values() if v.section not in ("input", "in_out")]
-        # the result is read after the body, by the assignment this call is the value of
-        after = "    " * body.depth + f"return {sub.result_name}"
-        names = [sub.result_name, *(sub.local_name(v) for v in local)]
-        read = inits.needed([*body.lines, after], names)
-        assert fn.return_type is not None  # a FUNCTION returns a value
-        if sub.result_name in read:
-            out.line(f"{sub.result_name} = {default_code(fn.return_type)}")
-        for var in local:
-            if sub.local_name(var) in read:
-                out.origin = f"{fn.file}:{var.line}" if var.line else out.origin
-                out.line(f"{sub.local_name(var)} = {sub.init_code(var.type, var.init)}")
-        out.lines += body.lines
-        out.origins += body.origins
-        out.origin = self.where(call)
-        return Expr(sub.result_name, fn.return_type)
-
     def _s_AssignmentStatement(self, out: Emitter, stmt) -> None:
         if len(stmt.variables) != 1:
             raise self.unsupported(stmt, "chained assignment a := b := c")
@@ -194,11 +156,6 @@ class PouCompiler(ExpressionCompiler):
                 result = self._call_function_with_outputs(out, stmt.expression, fn)
                 out.line(f"{target.code} = {self.convert(result, target.type, stmt)}")
                 return
-            if fn is not None and is_scalar(target.type):
-                value = self.inline_function(out, stmt.expression, fn)
-                if value is not None:
-                    self.store(out, target.code, self.convert(value, target.type, stmt))
-                    return
         value = self.expr(stmt.expression)
         if is_scalar(target.type):
             self.store(out, target.code, self.convert(value, target.type, stmt))
@@ -477,9 +434,5 @@ class PouCompiler(ExpressionCompiler):
         assert self.pou is not None  # a FUNCTION's body
         outs = self._function_outputs(self.pou)
         if outs:
-            return (
-                f"return ({self.result_name}, "
-                + "".join(f"{self.local_name(v)}, " for v in outs)
-                + ")"
-            )
-        return f"return {self.result_name}"
+            return "return (r_, " + "".join(f"v_{v.key}, " for v in outs) + ")"
+        return "return r_"
