@@ -2,10 +2,12 @@
 
 Each shortcut the compiler or the process image takes (inline R_TRIG/F_TRIG,
 range-tested signed wrapping, inline MAX/MIN/LIMIT, integer-to-REAL without a
-rounding call, float32 rounding through the runtime's cell, the generated input
-writer and output reader, aggregates bound to locals, flat structures copied
-member by member) is checked against the general helper it replaces, on
-boundary values and on seeded random ones."""
+rounding call, float32 rounding through the runtime's cell, REAL division and
+SQRT inline, REAL_TO_<int> per type, widening conversions without a wrap, the
+generated input writer and output reader, aggregates bound to locals, flat
+structures copied member by member, initial stores no read can see left out,
+FB bodies written out in their callers) is checked against the general form it
+replaces, on boundary values and on seeded random ones."""
 
 from __future__ import annotations
 
@@ -18,10 +20,19 @@ from pathlib import Path
 import pytest
 
 from codegen.errors import PickarmError
-from runner.backends.engine import EngineBackend, stdlib
-from runner.backends.engine.pytext import f32_operand
-from runner.backends.engine.runtime import NAMESPACE, _limit, _max, _min
-from runner.backends.engine.values import ELEMENTARY, f32, wrap, wrapper_source
+from runner.backends.engine import EngineBackend, inits, statements, stdlib
+from runner.backends.engine.pytext import f32_operand, f32_text
+from runner.backends.engine.runtime import NAMESPACE, ScanFault, _limit, _max, _min
+from runner.backends.engine.values import (
+    ELEMENTARY,
+    f32,
+    holds_every_value,
+    real_to_int,
+    real_to_int_helper,
+    value_range,
+    wrap,
+    wrapper_source,
+)
 
 HEADER = "(* engine fast-path test *)\n"
 
@@ -323,18 +334,182 @@ def test_float32_rounding_through_the_cell_matches_f32():
 @pytest.mark.parametrize(
     "code, inner",
     [
-        ("_f32(a * b)", "a * b"),
-        ("_f32((a + b))", "a + b"),
-        ("_f32(a) + _f32(b)", None),
-        ("_f32(a)[0]", None),
+        (f32_text("a * b"), "a * b"),
+        (f32_text("(a + b)"), "a + b"),
+        (f"({f32_text('a + b')})", "a + b"),
+        (f"{f32_text('a')} + {f32_text('b')}", None),
+        (f"{f32_text('a')}[0]", None),
+        ("_f32(a)", None),
         ("f32(a)", None),
-        ("_f32(_f32(a * b) - c)", "_f32(a * b) - c"),
-        ("_f32(g('(')) + h(')')", None),
-        ("_f32(x[_oob(i, 1, 3, 'a(b.st:2')])", "x[_oob(i, 1, 3, 'a(b.st:2')]"),
+        ("(_si(_G, 0, a) or _F32[0])", None),
+        ("(_si(_F32, 1, a) or _F32[0])", None),
+        ("(_si(_F32, 0, a) or _F32[1])", None),
+        ("(_si(_F32, 0, a) and _F32[0])", None),
+        (f32_text(f"{f32_text('a * b')} - c"), f"{f32_text('a * b')} - c"),
+        (f32_text("g('(')") + " + h(')')", None),
+        (f32_text("x[_oob(i, 1, 3, 'a(b.st:2')]"), "x[_oob(i, 1, 3, 'a(b.st:2')]"),
     ],
 )
 def test_only_a_whole_final_rounding_becomes_a_cell_store(code, inner):
     assert f32_operand(code) == inner
+
+
+def test_the_rounding_expression_matches_f32():
+    namespace = dict(NAMESPACE)
+    rounding = eval(f"lambda x: {f32_text('x')}", namespace)
+    rng = random.Random(11)
+    values = [0.1, -0.1, 0.0, -0.0, 1 + 2**-24, 1 + 3 * 2**-24, 3.5e38, -3.5e38, 1e-46]
+    values += [math.inf, -math.inf, 16777217.0] + [rng.uniform(-1e9, 1e9) for _ in range(300)]
+    for x in values:
+        assert rounding(x) == f32(x) == c_float(x), x
+        assert math.copysign(1.0, rounding(x)) == math.copysign(1.0, f32(x)), x
+    assert math.isnan(rounding(math.nan))
+
+
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.5, 3.0, -2.5, 1e-45, 3.4e38, math.inf, -math.inf, math.nan]
+
+
+def same_float(x: float, y: float) -> bool:
+    return (math.isnan(x) and math.isnan(y)) or (
+        x == y and math.copysign(1, x) == math.copysign(1, y)
+    )
+
+
+def test_inline_real_division_matches_fdiv(tmp_path):
+    """REAL and LREAL division, a plain dividend and a computed one, on every
+    pair of special values (zeros of both signs, infinities, NaN)."""
+    b = load(
+        tmp_path,
+        """
+PROGRAM P
+VAR
+  A, B, Q, Q2 : REAL;
+  LA, LB, LQ : LREAL;
+END_VAR
+Q := A / B;
+Q2 := (A * 2.0) / (B + 0.0);
+LQ := LA / LB;
+END_PROGRAM
+""",
+    )
+    fdiv = NAMESPACE["_fdiv"]
+    assert "_fdiv(" in b._program.source and " / " in b._program.source
+    for x, y in itertools.product(SPECIAL, repeat=2):
+        fx, fy = c_float(x), c_float(y)
+        b.write("A", fx)
+        b.write("B", fy)
+        b.write("LA", x)
+        b.write("LB", y)
+        b.scan()
+        assert same_float(b.read("Q"), c_float(fdiv(fx, fy))), (x, y)
+        assert same_float(b.read("Q2"), c_float(fdiv(fx * 2.0, fy + 0.0))), (x, y)
+        assert same_float(b.read("LQ"), fdiv(x, y)), (x, y)
+
+
+def test_division_keeps_the_dividend_first(tmp_path):
+    """A dividend that calls a FUNCTION is evaluated before the divisor."""
+    b = load(
+        tmp_path,
+        """
+FUNCTION Bump : REAL
+VAR_IN_OUT T : ARRAY[1..2] OF REAL; END_VAR
+T[1] := T[1] + 1.0;
+Bump := T[1];
+END_FUNCTION
+PROGRAM P
+VAR
+  T : ARRAY[1..2] OF REAL;
+  Q : REAL;
+END_VAR
+Q := Bump(T) / T[1];
+END_PROGRAM
+""",
+    )
+    b.scan()
+    assert b.read("Q") == 1.0  # 1.0 / 1.0: T[1] read after Bump stored it
+
+
+def test_inline_square_root_matches_the_helper(tmp_path):
+    b = load(
+        tmp_path,
+        """
+PROGRAM P
+VAR
+  R, S : REAL;
+  L, M : LREAL;
+END_VAR
+S := SQRT(R);
+M := SQRT(L);
+END_PROGRAM
+""",
+    )
+    helper = NAMESPACE["_sqrt"]
+    for x in SPECIAL + [2.0, 1e30, -4.0]:
+        b.write("R", c_float(x))
+        b.write("L", x)
+        b.scan()
+        assert same_float(b.read("S"), c_float(helper(c_float(x)))), x
+        assert same_float(b.read("M"), helper(x)), x
+
+
+@pytest.mark.parametrize("name", [t for t, e in ELEMENTARY.items() if e.kind in ("int", "bits")])
+def test_real_to_int_of_each_type_matches_real_to_int(name):
+    t = ELEMENTARY[name]
+    convert = NAMESPACE[real_to_int_helper(t)]
+    lo, hi = value_range(t)
+    rng = random.Random(name)
+    values = SPECIAL + [-0.5, 0.49999997, 1.5, 2.5, -1.5, -2.5, 1e19, -1e19, 2.0**63, -(2.0**63)]
+    for edge in (lo, hi, hi + 1, lo - 1):
+        values += [float(edge) + d for d in (-1.5, -1.0, -0.5, -0.25, 0.0, 0.25, 0.5, 1.0, 1.5)]
+    values += [rng.uniform(-2.0 * hi - 2, 2.0 * hi + 2) for _ in range(300)]
+    values += [float(rng.randint(lo, hi)) + 0.5 for _ in range(100)]
+    for x in values:
+        assert convert(x) == real_to_int(x, t), (name, x)
+
+
+@pytest.mark.parametrize(
+    "src, dst",
+    [
+        (s, d)
+        for s, d in itertools.product(
+            [t for t, e in ELEMENTARY.items() if e.kind in ("int", "bits")], repeat=2
+        )
+    ],
+)
+def test_a_widening_integer_conversion_needs_no_wrap(src, dst):
+    s, d = ELEMENTARY[src], ELEMENTARY[dst]
+    if not holds_every_value(d, s):
+        return
+    lo, hi = value_range(s)
+    for v in (lo, hi, 0, lo + 1, hi - 1):
+        assert wrap(v, d.bits, d.signed and d.kind == "int") == v, (src, dst, v)
+
+
+def test_widening_conversions_are_written_without_a_wrap(tmp_path):
+    b = load(
+        tmp_path,
+        """
+PROGRAM P
+VAR
+  D : DINT; I : INT; U : UINT; W : DINT; L : LINT; N : DINT;
+END_VAR
+L := DINT_TO_LINT(D);
+W := UINT_TO_DINT(U) + INT_TO_DINT(I);
+N := LINT_TO_DINT(L);
+END_PROGRAM
+""",
+    )
+    source = b._program.source
+    assert "v_L = s.D" in source or "s.L = s.D" in source
+    assert "_wrap(_w, 32" in source  # the narrowing one and the DINT addition wrap
+    for d, i, u in ((-(2**31), -(2**15), 0), (2**31 - 1, 2**15 - 1, 2**16 - 1), (5, -7, 9)):
+        b.write("D", d)
+        b.write("I", i)
+        b.write("U", u)
+        b.scan()
+        assert b.read("L") == d
+        assert b.read("W") == wrap(u + i, 32, True)
+        assert b.read("N") == d
 
 
 # ---------------------------------------------------------------- process image
@@ -595,3 +770,190 @@ def test_same_sources_give_the_same_module(tmp_path):
     first.load([path], 0.001)
     second.load([path], 0.001)
     assert first._program.source == second._program.source
+
+
+# ---------------------------------------------------------------- initial stores
+
+
+def _needed(body: str, *names: str) -> set[str]:
+    lines = ["    " + line for line in body.strip("\n").splitlines()]
+    return inits.needed(lines, names)
+
+
+@pytest.mark.parametrize(
+    "body, kept",
+    [
+        ("x = 1\ny = x", set()),
+        ("y = x\nx = 1", {"x"}),
+        ("x = x + 1", {"x"}),
+        ("if c:\n    x = 1\nelse:\n    x = 2\ny = x", set()),
+        ("if c:\n    x = 1\ny = x", {"x"}),
+        ("if c:\n    x = 1\nelif d:\n    x = 2\nreturn x", {"x"}),
+        ("if c:\n    x = 1\nelif d:\n    x = 2\nelse:\n    x = 3\nreturn x", set()),
+        ("if x > 0:\n    x = 1", {"x"}),
+        ("while c:\n    x = 1\ny = x", {"x"}),
+        ("while c:\n    y = x\n    x = 1", {"x"}),
+        ("while x < 3:\n    x = 1", {"x"}),
+        ("while c:\n    if d:\n        break\n    x = 1\ny = x", {"x"}),
+        ("f(x)", {"x"}),
+        ("s.A = x", {"x"}),
+        ("x.A = 1", {"x"}),
+        ("t[x] = 1", {"x"}),
+        ("return x", {"x"}),
+        ("if c:\n    return 0\nx = 1\nreturn x", set()),
+        ("y = (x := 1)\nreturn x", {"x"}),
+        ("x += 1", {"x"}),
+        ("pass", set()),
+        ("y = 1", set()),
+    ],
+)
+def test_an_initial_store_is_left_out_only_where_no_read_can_see_it(body, kept):
+    assert _needed(body, "x") == kept
+
+
+def test_temporaries_keep_the_initial_store_a_path_reads(tmp_path):
+    b = load(
+        tmp_path,
+        """
+FUNCTION Pick : INT
+VAR_INPUT C : BOOL; END_VAR
+VAR K : INT := 7; J : INT; END_VAR
+IF C THEN
+  Pick := K;
+END_IF;
+J := 2;
+K := J;
+END_FUNCTION
+FUNCTION_BLOCK Fb
+VAR_INPUT C : BOOL; END_VAR
+VAR_OUTPUT Q, R : INT; END_VAR
+VAR_TEMP T, U : INT; END_VAR
+IF C THEN
+  T := 5;
+END_IF;
+U := 3;
+Q := T;
+R := U;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR
+  C : BOOL;
+  A, B, X, Y : INT;
+  F : Fb;
+END_VAR
+F(C := C);
+X := F.Q;
+Y := F.R;
+A := Pick(C);
+B := Pick(NOT C);
+C := NOT C;
+END_PROGRAM
+""",
+    )
+    source = b._program.source
+    assert "v_T = 0" in source and "v_U = 0" not in source
+    assert "v_K = 7" in source and "v_J = 0" not in source and "r_ = 0" in source
+    b.scan()
+    assert (b.read("X"), b.read("Y"), b.read("A"), b.read("B")) == (0, 3, 0, 7)
+    b.scan()
+    assert (b.read("X"), b.read("Y"), b.read("A"), b.read("B")) == (5, 3, 7, 0)
+
+
+# ---------------------------------------------------------------- FB bodies written out
+
+NESTED = """
+FUNCTION_BLOCK Inner
+VAR_INPUT Go : BOOL; K : INT; END_VAR
+VAR_IN_OUT T : ARRAY[1..3] OF INT; END_VAR
+VAR_OUTPUT Q : BOOL; N : INT; END_VAR
+VAR Edge : R_TRIG; Count : INT; END_VAR
+VAR_TEMP Tmp : INT; END_VAR
+Edge(CLK := Go);
+IF Edge.Q THEN
+  Count := Count + 1;
+  Tmp := K;
+END_IF;
+T[1 + Count MOD 3] := T[1 + Count MOD 3] + Tmp;
+Q := Edge.Q;
+N := Count;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK Early
+VAR_INPUT Go : BOOL; END_VAR
+VAR_OUTPUT N : INT; END_VAR
+IF NOT Go THEN
+  RETURN;
+END_IF;
+N := N + 1;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK Outer
+VAR_INPUT Go : BOOL; K : INT; END_VAR
+VAR_OUTPUT Sum : INT; END_VAR
+VAR A, B : Inner; E : Early; Table : ARRAY[1..3] OF INT; END_VAR
+A(Go := Go, K := K, T := Table);
+B(Go := NOT Go, K := K + 1, T := Table);
+E(Go := Go);
+Sum := A.N + B.N + E.N + Table[1] + Table[2] + Table[3];
+END_FUNCTION_BLOCK
+
+PROGRAM P
+VAR Go : BOOL; K : INT; O : Outer; Sum : INT; END_VAR
+O(Go := Go, K := K);
+Sum := O.Sum;
+END_PROGRAM
+"""
+
+
+def _state(obj):
+    if isinstance(obj, list):
+        return [_state(v) for v in obj]
+    slots = getattr(type(obj), "__slots__", None)
+    if slots is not None:
+        return {n: _state(getattr(obj, n)) for n in slots}
+    return obj
+
+
+def test_fb_bodies_written_out_in_the_caller_behave_as_called(tmp_path, monkeypatch):
+    inline = load(tmp_path, NESTED, "inline.st")
+    body = inline._program.source.split("def B_P(s):")[1]
+    assert "B_OUTER(" not in body and "B_INNER(" not in body
+    assert "B_EARLY(" in body  # a body with a RETURN is called
+    monkeypatch.setattr(statements, "INLINE_DEPTH", 0)
+    called = load(tmp_path, NESTED, "called.st")
+    assert "B_OUTER(" in called._program.source.split("def B_P(s):")[1]
+    rng = random.Random(5)
+    for _ in range(60):
+        go, k = rng.random() < 0.5, rng.randint(-40, 40)
+        for b in (inline, called):
+            b.write("Go", go)
+            b.write("K", k)
+            b.scan()
+        assert _state(inline._program.instance) == _state(called._program.instance)
+    assert inline.read("O.A.N") > 0 and inline.read("O.E.N") > 0
+
+
+def test_a_fault_in_a_written_out_body_names_its_own_line(tmp_path):
+    b = load(
+        tmp_path,
+        """
+FUNCTION_BLOCK Div
+VAR_INPUT D : INT; END_VAR
+VAR_OUTPUT Q : INT; T : TIME; END_VAR
+T := T#1s / D;
+Q := 10 / D;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR F : Div; D : INT := 1; Q : INT; END_VAR
+F(D := D);
+Q := F.Q;
+END_PROGRAM
+""",
+        "div.st",
+    )
+    assert "B_DIV(" not in b._program.source.split("def B_P(s):")[1]
+    b.scan()
+    b.write("D", 0)
+    # the TIME division raises in Python: its line is found from the traceback
+    with pytest.raises(ScanFault, match=r"div\.st:6: run-time fault"):
+        b.scan()
