@@ -625,10 +625,17 @@ IF Execute AND NOT Dwell THEN
         END_IF;
     END_IF;
     Pto.Preset := EndCount;
+    Pto.FromHz := Now.FromHz;
+    Pto.ToHz := Now.ToHz;
+    Pto.SectionUs := Now.DurationUs;
+    Pto.SectionPulses := Now.Pulses;
     (* queue the next section, if it has pulses *)
     Pto.NextValid := FALSE;
     Pto.NextCount := 0;
     Pto.NextFreq := 0.0;
+    Pto.NextFromHz := 0.0;
+    Pto.NextToHz := 0.0;
+    Pto.NextUs := 0;
     IF Next.Pulses > 0 THEN
         Pto.NextFreq := Next.FromHz;
         (* a ramp is queued at the mean frequency of its first pulse period,
@@ -643,23 +650,31 @@ IF Execute AND NOT Dwell THEN
             Pto.NextDir := Next.Forward;
             Pto.NextCount := Next.Pulses;
             Pto.NextValid := TRUE;
+            Pto.NextFromHz := Next.FromHz;
+            Pto.NextToHz := Next.ToHz;
+            Pto.NextUs := Next.DurationUs;
         ELSE
             Pto.NextFreq := 0.0;
         END_IF;
     END_IF;
-ELSIF Execute THEN
-    (* held at Count = Preset, nothing queued *)
-    Pto.Freq := 0.0;                 (* Preset = Count already holds it; belt and braces *)
-    Pto.Preset := EndCount;
-    Pto.NextValid := FALSE;
-    Pto.NextCount := 0;
-    Pto.NextFreq := 0.0;
 ELSE
-    Pto.Enable := FALSE;
+    IF Execute THEN
+        (* held at Count = Preset, nothing queued *)
+        Pto.Preset := EndCount;      (* Preset = Count already holds it; Freq 0 is belt and braces *)
+    ELSE
+        Pto.Enable := FALSE;
+    END_IF;
     Pto.Freq := 0.0;
     Pto.NextValid := FALSE;
     Pto.NextCount := 0;
     Pto.NextFreq := 0.0;
+    Pto.FromHz := 0.0;
+    Pto.ToHz := 0.0;
+    Pto.SectionUs := 0;
+    Pto.SectionPulses := 0;
+    Pto.NextFromHz := 0.0;
+    Pto.NextToHz := 0.0;
+    Pto.NextUs := 0;
 END_IF;
 
 IF Execute THEN

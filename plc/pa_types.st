@@ -73,6 +73,16 @@ STRUCT
     NextDir   : BOOL;
     NextCount : UDINT;       (* its pulses *)
     NextValid : BOOL;        (* a segment is queued *)
+    (* The two sections as planned, for a pulse module that plays a ramp by
+       itself (the network plant at wall pace, docs/modbus-map.md): a pulse
+       output that takes only Freq ignores them. *)
+    FromHz        : REAL;    (* the section now playing: its frequency where it begins *)
+    ToHz          : REAL;    (* ... where it ends (= FromHz: no ramp) *)
+    SectionUs     : UDINT;   (* ... its planned duration, microseconds *)
+    SectionPulses : UDINT;   (* ... its pulses (0: none playing) *)
+    NextFromHz    : REAL;    (* the queued section's, 0 when none is queued *)
+    NextToHz      : REAL;
+    NextUs        : UDINT;
 END_STRUCT;
 END_TYPE
 

@@ -46,6 +46,29 @@ def axis_registers(axis: str) -> tuple[Sig, ...]:
     return tuple(Sig(axis.upper() + r.name, r.iec_type) for r in REGISTERS)
 
 
+#: One axis's sections as planned (PA_PTO_REGS's ramp members): what a pulse
+#: module that ramps by itself needs, the network plant's at wall pace
+#: (runner.io.ramp).  The in-process pulse output plays ``Freq`` and takes
+#: none of them, so they are not plant outputs of the scan loop.
+RAMP_REGISTERS = (
+    Sig("FromHz", "REAL"),
+    Sig("ToHz", "REAL"),
+    Sig("SectionUs", "UDINT"),
+    Sig("SectionPulses", "UDINT"),
+    Sig("NextFromHz", "REAL"),
+    Sig("NextToHz", "REAL"),
+    Sig("NextUs", "UDINT"),
+)
+
+
+def axis_ramp(axis: str) -> tuple[Sig, ...]:
+    """The ramp signals of ``axis`` ("x" or "y"): ``XFromHz``, ``XToHz``, ..."""
+    return tuple(Sig(axis.upper() + r.name, r.iec_type) for r in RAMP_REGISTERS)
+
+
+#: Both axes' ramp signals, which the network master carries in its records.
+RAMP_OUTPUTS = axis_ramp("x") + axis_ramp("y")
+
 #: The PLC outputs that drive the plant besides the axes: the gripper (TRUE =
 #: closed) and the tray drive, in the order Gantry.apply takes them.
 PLANT_AUX_OUTPUTS = (Sig("Gripper", "BOOL"), Sig("TrayAdvance", "BOOL"))

@@ -84,6 +84,22 @@ VAR
     DiagYFollowing  AT %QD23 : DINT;
     DiagXStepsLost  AT %QD24 : DINT;    (* X pulses played minus where the axis stands, at standstill *)
     DiagYStepsLost  AT %QD25 : DINT;
+    (* the sections as planned, for a pulse module that ramps by itself
+       (PA_PTO_REGS; the in-process pulse output plays Freq only) *)
+    XFromHz         AT %QD30 : REAL;
+    XToHz           AT %QD31 : REAL;
+    XSectionUs      AT %QD32 : UDINT;
+    XSectionPulses  AT %QD33 : UDINT;
+    XNextFromHz     AT %QD34 : REAL;
+    XNextToHz       AT %QD35 : REAL;
+    XNextUs         AT %QD36 : UDINT;
+    YFromHz         AT %QD40 : REAL;
+    YToHz           AT %QD41 : REAL;
+    YSectionUs      AT %QD42 : UDINT;
+    YSectionPulses  AT %QD43 : UDINT;
+    YNextFromHz     AT %QD44 : REAL;
+    YNextToHz       AT %QD45 : REAL;
+    YNextUs         AT %QD46 : UDINT;
 END_VAR
 VAR
     Loaded     : BOOL;
@@ -144,6 +160,20 @@ YNextFreq := Seq.YPto.NextFreq;
 YNextDir := Seq.YPto.NextDir;
 YNextCount := Seq.YPto.NextCount;
 YNextValid := Seq.YPto.NextValid;
+XFromHz := Seq.XPto.FromHz;
+XToHz := Seq.XPto.ToHz;
+XSectionUs := Seq.XPto.SectionUs;
+XSectionPulses := Seq.XPto.SectionPulses;
+XNextFromHz := Seq.XPto.NextFromHz;
+XNextToHz := Seq.XPto.NextToHz;
+XNextUs := Seq.XPto.NextUs;
+YFromHz := Seq.YPto.FromHz;
+YToHz := Seq.YPto.ToHz;
+YSectionUs := Seq.YPto.SectionUs;
+YSectionPulses := Seq.YPto.SectionPulses;
+YNextFromHz := Seq.YPto.NextFromHz;
+YNextToHz := Seq.YPto.NextToHz;
+YNextUs := Seq.YPto.NextUs;
 Gripper := Seq.Gripper;
 TrayAdvance := Seq.TrayAdvance;
 Fault := Seq.Error;

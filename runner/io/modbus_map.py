@@ -150,6 +150,22 @@ _U32 = 0xFFFFFFFF
 MAX_MHZ = 1_000_000_000
 
 
+def _axis_ramp(a: str) -> tuple[Field, ...]:
+    """The sections of axis ``a`` as planned (PA_PTO_REGS's ramp members): the
+    network plant's pulse module plays a ramp from them on its own clock at
+    wall pace (runner.io.ramp); in lockstep it plays ``Freq``, as the
+    in-process pulse output does."""
+    return (
+        Field(f"{a}FromHz", "mhz", "mHz", f"{a}FromHz", f"{a} section now: frequency where it begins", 0, MAX_MHZ),
+        Field(f"{a}ToHz", "mhz", "mHz", f"{a}ToHz", f"{a} section now: frequency where it ends", 0, MAX_MHZ),
+        Field(f"{a}SectionUs", "u32", "us", f"{a}SectionUs", f"{a} section now: planned duration", 0, _U32),
+        Field(f"{a}SectionPulses", "u32", "pulses", f"{a}SectionPulses", f"{a} section now: pulses (0 none)", 0, _U32),
+        Field(f"{a}NextFromHz", "mhz", "mHz", f"{a}NextFromHz", f"{a} queued section: frequency where it begins", 0, MAX_MHZ),
+        Field(f"{a}NextToHz", "mhz", "mHz", f"{a}NextToHz", f"{a} queued section: frequency where it ends", 0, MAX_MHZ),
+        Field(f"{a}NextUs", "u32", "us", f"{a}NextUs", f"{a} queued section: planned duration", 0, _U32),
+    )  # fmt: skip
+
+
 def _axis_command(a: str) -> tuple[Field, ...]:
     return (
         Field(f"{a}Freq", "mhz", "mHz", f"{a}Freq", f"{a} pulse frequency now", 0, MAX_MHZ),
@@ -261,6 +277,8 @@ COMMAND = Block(
             0,
             _U32,
         ),
+        *_axis_ramp("X"),
+        *_axis_ramp("Y"),
     ),
 )
 
@@ -473,6 +491,18 @@ def map_markdown() -> str:
         "plant holds that output off until a new number comes, so that it never starts a",
         "section the PLC has not numbered (the plant server counts such records as",
         "`unnumbered_rises`).",
+        "",
+        "Ramps: a section whose frequency changes (`XFromHz` different from `XToHz`) travels",
+        "as planned beside the frequency of the coming scan: its start and end frequency, its",
+        "duration and its pulses, and the same of the queued section. In `lockstep` the plant",
+        "plays `XFreq` and `XNextFreq`, the PLC's per-scan frequencies, as the in-process pulse",
+        "output does. In `wall` pace it plays the ramp itself, open loop on its own clock, like",
+        "a remote pulse-train module: each interval at the mean frequency of the section's",
+        "position law over it, from the section's start (the start edge, the switch into it at",
+        "the pulse that ends the one before, or a new `XPreset` after a dwell); at a switch it goes",
+        "on into the queued section before the PLC's next record names it. The PLC's own",
+        "frequency, closed on a `Count` up to a poll old, would be played for a whole poll",
+        "(docs/benchmarks.md, wall pace and the blended default).",
         "",
         "Link supervision: a lost server, a timeout, an exception reply or a garbled one sets",
         "the program's `CanBusState` to 2 in the next scan: the sequence latches `ERR_BUS_OFF`",

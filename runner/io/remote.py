@@ -44,13 +44,14 @@ from codegen.errors import PickarmError
 from runner.io import modbus_map as mm
 from runner.plant.base import Plant
 from runner.plant.records import GantryParams
-from runner.signals import PLANT_INPUTS, PLANT_OUTPUTS, names
+from runner.signals import PLANT_INPUTS, PLANT_OUTPUTS, RAMP_OUTPUTS, names
 
 logging.getLogger("pymodbus").addHandler(logging.NullHandler())
 logging.getLogger("pymodbus").propagate = False
 
 _INPUTS = names(PLANT_INPUTS)
 _OUTPUTS = names(PLANT_OUTPUTS)
+_RAMP = names(RAMP_OUTPUTS)  # the sections as planned, for the plant's pulse module
 _AXES = ("X", "Y")
 
 
@@ -131,7 +132,7 @@ class ModbusPlant(Plant):
         due = self.pace == "lockstep" or time.perf_counter() >= self._next_poll
         if self._lost_at is None and due:
             self._exchange = (self._exchange + 1) & 0xFFFF
-            record = {n: outputs[n] for n in _OUTPUTS}
+            record = {n: outputs[n] for n in _OUTPUTS + _RAMP}
             record.update(
                 {k: outputs.get(k, 0) for k in _PLC_STATUS},
                 Exchange=self._exchange,

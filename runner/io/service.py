@@ -10,7 +10,9 @@ switches and encoders.  Two paces:
   interval, ``t = n * scan_time``, so the run is the in-process run's.
 * ``wall``: :meth:`PlantService.tick` runs the plant one interval on the
   latest record, called at real-time pace by the server; a record older than
-  the watchdog time is replaced by all outputs off (the axes stop).
+  the watchdog time is replaced by all outputs off (the axes stop).  The
+  pulse module plays each ramp section itself from the section the record
+  carries (:mod:`runner.io.ramp`), not the PLC's per-scan frequency.
 
 Edges are taken by sequence number only: a new ``XStartSeq`` with Enable high
 is Enable's rising edge; when the plant never saw Enable low (a missed poll in
@@ -30,18 +32,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from runner.io import modbus_map as mm
+from runner.io.ramp import AxisRamp
 from runner.plant.base import Plant
-from runner.signals import PLANT_OUTPUTS, names
+from runner.signals import PLANT_OUTPUTS, RAMP_OUTPUTS, names
 
 PACES = ("lockstep", "wall")
 
 _OUTPUT_NAMES = names(PLANT_OUTPUTS)
+_RAMP_NAMES = names(RAMP_OUTPUTS)
 
 
 def safe_outputs() -> dict:
     """Every plant output off: no pulses, gripper open, tray still."""
     out: dict = {}
-    for s in PLANT_OUTPUTS:
+    for s in PLANT_OUTPUTS + RAMP_OUTPUTS:
         out[s.name] = False if s.iec_type == "BOOL" else (0.0 if s.iec_type == "REAL" else 0)
     return out
 
@@ -82,6 +86,8 @@ class PlantService:
         self._enabled = {"X": False, "Y": False}  # Enable in the last interval run
         self._live = {"X": False, "Y": False}  # the start numbered _start still holds
         self._outputs = safe_outputs()
+        # wall pace: the pulse module that plays each section's ramp itself
+        self.ramps = {a: AxisRamp(a) for a in ("X", "Y")}
         self._record_at: float | None = None
         self.last_command = [0] * mm.COMMAND.size
         # the operator panel (runner.sim.loop.Operator) for a master without a
@@ -112,7 +118,7 @@ class PlantService:
         self._exchange = values["Exchange"]
         self.stats.records += 1
         self.stats.plc = {k: values[k] for k in mm.PLC_STATUS_WORDS}
-        outputs = {n: values[n] for n in _OUTPUT_NAMES}
+        outputs = {n: values[n] for n in _OUTPUT_NAMES + _RAMP_NAMES}
         for a in ("X", "Y"):
             enable, seq = f"{a}Enable", values[f"{a}StartSeq"]
             if not outputs[enable]:
@@ -153,9 +159,16 @@ class PlantService:
         self._step()
 
     def _step(self) -> None:
+        outputs = self._outputs
         for a in ("X", "Y"):
-            self._enabled[a] = bool(self._outputs[f"{a}Enable"])
-        self.inputs = self.plant.apply(self._outputs, self.t, self.dt)
+            self._enabled[a] = bool(outputs[f"{a}Enable"])
+        if self.pace == "wall":  # lockstep plays the PLC's frequencies, as in process
+            for a, ramp in self.ramps.items():
+                outputs = ramp.registers(outputs, self._start[a], self.inputs[f"{a}Count"], self.dt)
+        self.inputs = self.plant.apply(outputs, self.t, self.dt)
+        if self.pace == "wall":
+            for a, ramp in self.ramps.items():
+                ramp.after(self.inputs[f"{a}Count"], self.inputs[f"{a}Running"], self.dt)
         # only now does the Count belong to the start the record numbered
         self._echo = dict(self._start)
         self.stats.ticks += 1

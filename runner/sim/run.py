@@ -29,7 +29,7 @@ from runner.plant.base import Plant
 from runner.plant.faults import Fault
 from runner.plant.plants import make_plant
 from runner.plant.records import GantryParams, GantryState
-from runner.signals import RECORDER_KEYS, check_required, names
+from runner.signals import RAMP_OUTPUTS, RECORDER_KEYS, check_required, names
 from runner.sim import c_loop, path_kernel
 from runner.sim.loop import START_AT_S, BusOperator, Operator, Recorder, RunRecord, run_loop
 from runner.sim.metrics import (
@@ -416,7 +416,7 @@ def simulate(
     iomap = read_iomap(plc_dir / "softplc" / "softplc.st")
     check_required(iomap)
     check_drive(options.drive)
-    check_io(options)
+    check_io(options, iomap)
     if options.drive == "cia402":
         from runner.can.cia402.plant import check_sync_period
 
@@ -516,11 +516,18 @@ def simulate(
     return result
 
 
-def check_io(options: SimOptions) -> None:
-    """Refuse what a plant across the network cannot take, before anything is built."""
+def check_io(options: SimOptions, iomap=None) -> None:
+    """Refuse what a plant across the network cannot take, before anything is built:
+    also a program without the sections' ramp outputs its records carry
+    (:data:`runner.signals.RAMP_OUTPUTS`)."""
     spec = options.io
     if spec is None or spec.scheme == "plant":
         return
+    for name in names(RAMP_OUTPUTS) if iomap is not None else ():
+        if name not in iomap or iomap[name].is_input:
+            raise PickarmError(
+                f"{iomap.source}: --io needs output {name} in PROGRAM SoftPlc (the section's ramp)"
+            )
     if options.faults:
         raise PickarmError(
             "--fault with --io: the faults are the plant's, give them to pickarm plant serve"

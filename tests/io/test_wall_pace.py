@@ -13,7 +13,11 @@ its start counted in the move before).
 The tolerance, one poll period (10 ms), is the issue's target and is what
 the design allows: the plant plays every section from the records' queued
 Next registers, and a section is lost time only when the PLC's next record
-comes after the queue ran dry, at most one poll late.  The default plan's
+comes after the queue ran dry, at most one poll late.  The shipped default
+(auto -> blended) has ramp sections: the plant's pulse module plays each from
+the section the record carries, open loop on its own clock (runner.io.ramp),
+not the PLC's per-scan frequency, which a Count up to a poll old would make
+wrong for a whole poll (docs/benchmarks.md: 9-56 ms early before).  The default plan's
 shortest section with pulses lasts far longer than a poll, so on a loaded
 machine a PLC stall shorter than that costs nothing; a longer one (hundreds
 of ms) would fail this test, and a run that did would say so in its moves.
@@ -77,15 +81,20 @@ def _serve(service, record_path, ready: queue.Queue, stop: threading.Event) -> N
     asyncio.run(main())
 
 
-def _wall_run(tmp_path, stall_at_s: float | None, stall_s: float = STALL_S):
+#: method -> (moves, the plant's time of a stall in the dwell before a move:
+#: the plant stands when the move's first record comes)
+JOBS = {"auto": (6, 6.68), "exact": (8, 7.30)}
+
+
+def _wall_run(tmp_path, method: str, stall_at_s: float | None, stall_s: float = STALL_S):
     from codegen.config import config_with, load_config
     from runner.io.transports import parse_io
     from runner.plant.gantry import Gantry
     from runner.sim.run import SimOptions, simulate
 
-    # the arc run's eight moves (the blended run's six are not yet held to this:
-    # its back moves ended up to 74 ms short of plan at wall pace here)
-    config = config_with(load_config(None), method="exact")
+    config = load_config(None)  # the shipped default: auto -> blended, six moves
+    if method != "auto":
+        config = config_with(config, method=method)  # exact: the arc run's eight
     service = _StallingService(
         Gantry.from_config(config),
         float(config.plc.scan_time_s),
@@ -113,7 +122,7 @@ def _wall_run(tmp_path, stall_at_s: float | None, stall_s: float = STALL_S):
     return result, service
 
 
-def _assert_on_plan(result, service):
+def _assert_on_plan(result, service, method):
     why = ", ".join(
         f"{m.name} {m.row}: {m.duration_error_s * 1e3:+.1f} ms, starts {m.x.starts}/{m.y.starts}"
         for m in result.moves
@@ -121,7 +130,7 @@ def _assert_on_plan(result, service):
     why += f"; faults {result.plc_faults}, io {result.io}"
     assert result.record.stop_reason == "done" and not result.faulted, why
     assert service.stats.watchdog_trips == 0 and service.stats.unnumbered_rises == 0, why
-    assert len(result.moves) == 8 and all(m.complete for m in result.moves), why
+    assert len(result.moves) == JOBS[method][0] and all(m.complete for m in result.moves), why
     for m in result.moves:
         assert abs(m.duration_error_s) <= POLL_S, why
         assert (m.x.starts, m.y.starts) == (m.x.planned_starts, m.y.planned_starts), why
@@ -129,17 +138,23 @@ def _assert_on_plan(result, service):
     assert t.endpoint_error == {"x": 0, "y": 0} and t.max_endpoint_error == {"x": 0, "y": 0}, why
 
 
-def test_wall_pace_moves_keep_their_planned_durations(matiec, tmp_path):
-    result, service = _wall_run(tmp_path, stall_at_s=None)
-    _assert_on_plan(result, service)
+@pytest.mark.parametrize("method", list(JOBS))
+def test_wall_pace_moves_keep_their_planned_durations(matiec, tmp_path, method):
+    result, service = _wall_run(tmp_path, method, stall_at_s=None)
+    _assert_on_plan(result, service, method)
     assert result.io["pace"] == "wall" and result.io["round_trips"] > 1000
+    if method == "auto":  # the ramps were the plant's pulse module's
+        assert service.ramps["Y"].switches > 0
 
 
-def test_a_stalled_plant_does_not_move_a_move_s_window(matiec, tmp_path):
-    # 7.30 s: the second descent has ended on the plant, the PLC's gripper
-    # dwell runs, and the lift's record comes while the plant stands
-    result, service = _wall_run(tmp_path, stall_at_s=7.30)
-    _assert_on_plan(result, service)
+@pytest.mark.parametrize("method", list(JOBS))
+def test_a_stalled_plant_does_not_move_a_move_s_window(matiec, tmp_path, method):
+    # exact, 7.30 s: the second descent has ended on the plant, the PLC's
+    # gripper dwell runs, and the lift's record comes while the plant stands;
+    # auto, 6.68 s: the first row's way back has ended, and the second row's
+    # blended move out is commanded while the plant stands
+    result, service = _wall_run(tmp_path, method, stall_at_s=JOBS[method][1])
+    _assert_on_plan(result, service, method)
     # the stall happened: the plant's clock ended behind the wall's
     assert service.stall_at_s is None
 

@@ -32,6 +32,7 @@ import pytest
 
 from codegen.config import config_with, load_config
 from runner.plant.faults import parse_fault
+from runner.signals import RAMP_OUTPUTS, names
 from runner.sim.run import SimOptions, simulate
 
 PINNED = {"method": "exact", "sections": 10, "shape": "constant", "motor_check": "off"}
@@ -76,6 +77,23 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def pinned_trace_sha256(path: Path) -> str:
+    """The sha256 of the trace's pinned signals: every column but the sections'
+    ramp outputs (runner.signals.RAMP_OUTPUTS), added after the pin for the
+    network plant's pulse module, which the in-process plant does not read."""
+    rows = Path(path).read_bytes().split(b"\n")
+    head = rows[0].split(b",")
+    ramp = {n.encode() for n in names(RAMP_OUTPUTS)}
+    keep = [k for k, name in enumerate(head) if name not in ramp]
+    assert len(keep) == len(head) - len(ramp), "the trace lacks a ramp column"
+    out = [
+        b",".join(cells[k] for k in keep) if row else row
+        for row in rows
+        for cells in [row.split(b",")]
+    ]
+    return hashlib.sha256(b"\n".join(out)).hexdigest()
+
+
 def run_case(name: str, backend: str, tmp_path: Path):
     overrides, planning, options, _, _ = CASES[name]
     config = config_with(load_config(None), overrides, **{**PINNED, **planning})
@@ -89,7 +107,7 @@ def run_case(name: str, backend: str, tmp_path: Path):
         SimOptions(backend=backend, faults=faults, trace=trace, build_dir=build, **loop, **options),
     )
     tables = (build / "generated" / "pa_tables.st").read_bytes()
-    return result, hashlib.sha256(tables.split(b"\n", 1)[1]).hexdigest(), sha256(trace)
+    return result, hashlib.sha256(tables.split(b"\n", 1)[1]).hexdigest(), pinned_trace_sha256(trace)
 
 
 def check(name: str, tables: str, trace: str) -> None:
