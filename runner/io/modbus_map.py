@@ -51,7 +51,6 @@ Module API (for the server, the master, and the OpenPLC commissioning)::
 from __future__ import annotations
 
 import functools
-import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,6 +145,7 @@ class Block:
 
 
 _U32 = 0xFFFFFFFF
+_U32_F = float(_U32)
 #: A frequency register's range: up to 1 MHz, far above any stepper drive.
 MAX_MHZ = 1_000_000_000
 
@@ -348,14 +348,19 @@ _RESERVED_MASK = 0xFFFF ^ ((1 << len(COMMAND.field("Command").bits)) - 1)
 def _mhz(hz: float) -> tuple[int, int]:
     """Hz (a REAL) -> (whole mHz, fraction in 2**-32 mHz).  The product is
     exact in a double (24 + 10 bits), and so are its parts."""
-    x = min(max(float(hz) * 1000.0, 0.0), float(_U32))
-    q = math.floor(x)
+    x = float(hz) * 1000.0
+    if not x > 0.0:  # also NaN
+        return 0, 0
+    if x >= _U32_F:
+        return _U32, 0
+    q = int(x)  # floor: x > 0
     return q, min(round((x - q) * 4294967296.0), _U32)
 
 
-def encode(block: Block, values: dict) -> list[int]:
+def encode_reference(block: Block, values: dict) -> list[int]:
     """The registers of ``block`` holding ``values`` (field names; a bits
-    field by its bits' names; a name not given is 0)."""
+    field by its bits' names; a name not given is 0).  The reading of the map
+    field by field; :func:`encode` is its compiled twin."""
     out: list[int] = []
     for f in block.fields:
         if f.kind == "bits":
@@ -379,9 +384,10 @@ def encode(block: Block, values: dict) -> list[int]:
     return out
 
 
-def decode(block: Block, registers) -> dict:
+def decode_reference(block: Block, registers) -> dict:
     """``block``'s values from its registers: BOOLs by bit name, REAL frequencies
-    in Hz (the REAL nearest the mHz count), the rest as integers."""
+    in Hz (the REAL nearest the mHz count), the rest as integers.  The
+    reference of :func:`decode`."""
     if len(registers) != block.size:
         raise ValueError(f"{block.name}: {len(registers)} registers, expected {block.size}")
     out: dict = {}
@@ -412,8 +418,9 @@ def decode(block: Block, registers) -> dict:
     return out
 
 
-def check(block: Block, registers) -> str | None:
-    """Why ``registers`` are not a valid record of ``block`` (None when they are)."""
+def check_reference(block: Block, registers) -> str | None:
+    """Why ``registers`` are not a valid record of ``block`` (None when they are).
+    The reference of :func:`check`."""
     if len(registers) != block.size:
         return f"{len(registers)} registers, a {block.name} record is {block.size}"
     at = 0
@@ -431,6 +438,120 @@ def check(block: Block, registers) -> str | None:
             return f"{f.name} = {raw} outside {f.lo}..{f.hi}"
         at += f.words
     return None
+
+
+# ---------------------------------------------------------------- the compiled codec
+#
+# The codec runs twice a scan in lockstep (the master's encode, the plant's
+# check and decode of every record), so each block's three functions are
+# compiled once from the map into straight-line Python: one expression per
+# register, no per-field dispatch.  tests/io/test_modbus_map.py holds them
+# equal to the references above on random records.
+
+
+def _s16(v: int) -> int:
+    return v - 0x10000 if v >= 0x8000 else v
+
+
+def _s32(v: int) -> int:
+    return v - 0x100000000 if v >= 0x80000000 else v
+
+
+def _encode_source(block: Block) -> str:
+    pre: list[str] = []
+    words: list[str] = []
+    for i, f in enumerate(block.fields):
+        if f.kind == "bits":
+            terms = [f"({1 << k} if g({bit!r}) else 0)" for k, (bit, _) in enumerate(f.bits)]
+            words.append(" | ".join(terms))
+        elif f.kind == "mhz":
+            pre.append(f"q{i}, r{i} = _mhz(g({f.name!r}, 0))")
+            words += [f"q{i} & 0xFFFF", f"q{i} >> 16", f"r{i} & 0xFFFF", f"r{i} >> 16"]
+        elif f.words == 2:
+            pre.append(f"v{i} = int(g({f.name!r}, 0)) & 0xFFFFFFFF")
+            words += [f"v{i} & 0xFFFF", f"v{i} >> 16"]
+        else:
+            words.append(f"int(g({f.name!r}, 0)) & 0xFFFF")
+    body = ["def encode(values):", "    g = values.get"]
+    body += [f"    {line}" for line in pre]
+    body.append("    return [" + ", ".join(words) + "]")
+    return "\n".join(body) + "\n"
+
+
+def _decode_source(block: Block) -> str:
+    items: list[str] = []
+    at = 0
+    for f in block.fields:
+        if f.kind == "bits":
+            items += [f"{bit!r}: bool(r[{at}] >> {k} & 1)" for k, (bit, _) in enumerate(f.bits)]
+        elif f.kind == "mhz":
+            whole = f"(r[{at}] | r[{at + 1}] << 16)"
+            frac = f"(r[{at + 2}] | r[{at + 3}] << 16)"
+            items.append(f"{f.name!r}: _f32(({whole} + {frac} / 4294967296.0) / 1000.0)")
+        elif f.words == 2:
+            v = f"r[{at}] | r[{at + 1}] << 16"
+            items.append(f"{f.name!r}: " + (f"_s32({v})" if f.kind == "s32" else v))
+        else:
+            items.append(f"{f.name!r}: " + (f"_s16(r[{at}])" if f.kind == "s16" else f"r[{at}]"))
+        at += f.words
+    return (
+        "def decode(r):\n"
+        f"    if len(r) != {block.size}:\n"
+        f"        raise ValueError(f'{block.name}: {{len(r)}} registers, expected {block.size}')\n"
+        "    return {" + ", ".join(items) + "}\n"
+    )
+
+
+def _check_source(block: Block) -> str:
+    body = [
+        "def check(r):",
+        f"    if len(r) != {block.size}:",
+        f"        return f'{{len(r)}} registers, a {block.name} record is {block.size}'",
+    ]
+    at = 0
+    for f in block.fields:
+        raw = f"r[{at}] | r[{at + 1}] << 16" if f.words >= 2 else f"r[{at}]"
+        if f.kind == "s16":
+            raw = f"_s16({raw})"
+        if f.kind == "bits":
+            body += [
+                f"    x = r[{at}] & {~f.hi & 0xFFFF}",
+                "    if x:",
+                f"        return f'{f.name} sets reserved bits 16#{{x:04X}}'",
+            ]
+        elif f.kind != "s32":
+            body += [
+                f"    x = {raw}",
+                f"    if not {f.lo} <= x <= {f.hi}:",
+                f"        return f'{f.name} = {{x}} outside {f.lo}..{f.hi}'",
+            ]
+        at += f.words
+    body.append("    return None")
+    return "\n".join(body) + "\n"
+
+
+@functools.cache
+def _compiled(block: Block):
+    """(encode, decode, check) of ``block``, compiled from the map."""
+    env = {"_mhz": _mhz, "_f32": f32, "_s16": _s16, "_s32": _s32}
+    for source in (_encode_source(block), _decode_source(block), _check_source(block)):
+        exec(compile(source, f"<modbus map {block.name}>", "exec"), env)
+    return env["encode"], env["decode"], env["check"]
+
+
+def encode(block: Block, values: dict) -> list[int]:
+    """The registers of ``block`` holding ``values`` (:func:`encode_reference`)."""
+    return _compiled(block)[0](values)
+
+
+def decode(block: Block, registers) -> dict:
+    """``block``'s values from its registers (:func:`decode_reference`)."""
+    return _compiled(block)[1](registers)
+
+
+def check(block: Block, registers) -> str | None:
+    """Why ``registers`` are not a valid record of ``block`` (:func:`check_reference`)."""
+    return _compiled(block)[2](registers)
 
 
 # ---------------------------------------------------------------- documents

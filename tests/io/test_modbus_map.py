@@ -55,6 +55,11 @@ def test_codec_round_trips_and_frequencies_are_exact_for_tables():
             "XFreq": mm.f32(rng.randrange(0, 16_384_000) / 1000),
             # any REAL the ramp tracking computes, down to 2**-12 Hz
             "YNextFreq": mm.f32(2.0 ** rng.uniform(-12, 20)),
+            # a section as planned
+            "XFromHz": mm.f32(rng.randrange(0, 16_384_000) / 1000),
+            "YNextToHz": mm.f32(2.0 ** rng.uniform(-12, 19.9)),
+            "XSectionUs": rng.randrange(1 << 32),
+            "YSectionPulses": rng.randrange(1 << 32),
         }
         regs = mm.encode(mm.COMMAND, values)
         assert len(regs) == mm.COMMAND.size and all(0 <= r <= 0xFFFF for r in regs)
@@ -62,6 +67,37 @@ def test_codec_round_trips_and_frequencies_are_exact_for_tables():
         back = mm.decode(mm.COMMAND, regs)
         for k, v in values.items():
             assert back[k] == v, k
+
+
+@pytest.mark.parametrize("block", mm.BLOCKS, ids=lambda b: b.name)
+def test_the_compiled_codec_is_its_reference(block):
+    rng = random.Random(5)
+    for _ in range(300):
+        values = {}
+        for f in block.fields:
+            for bit, _ in f.bits:
+                values[bit] = rng.random() < 0.5
+            if f.kind == "mhz":
+                values[f.name] = rng.choice(
+                    [0.0, -1.0, mm.f32(2.0 ** rng.uniform(-14, 23)), 5e6, float("inf")]
+                )
+            elif f.kind != "bits":
+                values[f.name] = rng.randrange(-(1 << 33), 1 << 33)
+        if rng.random() < 0.3:  # a name not given is 0
+            values.pop(rng.choice(list(values)))
+        regs = mm.encode(block, values)
+        assert regs == mm.encode_reference(block, values)
+        # any registers, a valid record or not: the same values, the same verdict
+        raw = [rng.randrange(1 << 16) for _ in range(block.size)]
+        for r in (regs, raw):
+            assert mm.check(block, r) == mm.check_reference(block, r)
+            got, want = mm.decode(block, r), mm.decode_reference(block, r)
+            assert list(got.items()) == list(want.items())
+    assert mm.check(block, [0] * (block.size + 1)) == mm.check_reference(
+        block, [0] * (block.size + 1)
+    )
+    with pytest.raises(ValueError):
+        mm.decode(block, [0] * (block.size - 1))
 
 
 def test_check_refuses_out_of_range_and_reserved_bits():
