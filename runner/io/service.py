@@ -164,11 +164,12 @@ class PlantService:
             self._enabled[a] = bool(outputs[f"{a}Enable"])
         if self.pace == "wall":  # lockstep plays the PLC's frequencies, as in process
             for a, ramp in self.ramps.items():
-                outputs = ramp.registers(outputs, self._start[a], self.inputs[f"{a}Count"], self.dt)
+                count = int(self.inputs[f"{a}Count"])
+                outputs = ramp.registers(outputs, self._start[a], count, self.dt)
         self.inputs = self.plant.apply(outputs, self.t, self.dt)
         if self.pace == "wall":
             for a, ramp in self.ramps.items():
-                ramp.after(self.inputs[f"{a}Count"], self.inputs[f"{a}Running"], self.dt)
+                ramp.after(int(self.inputs[f"{a}Count"]), bool(self.inputs[f"{a}Running"]), self.dt)
         # only now does the Count belong to the start the record numbered
         self._echo = dict(self._start)
         self.stats.ticks += 1
