@@ -44,16 +44,22 @@ STALL_S = 0.06
 
 class _StallingService(PlantService):
     """The plant service whose process stops once for ``stall_s`` when its
-    clock reaches ``stall_at_s`` (the loop blocked: no interval, no record)."""
+    clock reaches ``stall_at_s`` (the loop blocked: no interval, no record);
+    with ``in_ramp``, at the first interval from then on in which its pulse
+    module plays a ramp section (runner.io.ramp)."""
 
-    def __init__(self, *a, stall_at_s: float | None, stall_s: float, **kw) -> None:
+    def __init__(self, *a, stall_at_s: float | None, stall_s: float, in_ramp=False, **kw) -> None:
         super().__init__(*a, **kw)
-        self.stall_at_s, self.stall_s = stall_at_s, stall_s
+        self.stall_at_s, self.stall_s, self.in_ramp = stall_at_s, stall_s, in_ramp
+        self.stalled_in_ramp = False  # a ramp section was playing when the stall came
 
     def tick(self, now: float) -> None:
         if self.stall_at_s is not None and self.t >= self.stall_at_s:
-            self.stall_at_s = None
-            time.sleep(self.stall_s)
+            ramping = any(r.sec is not None and r.sec.is_ramp for r in self.ramps.values())
+            if ramping or not self.in_ramp:
+                self.stall_at_s = None
+                self.stalled_in_ramp = ramping
+                time.sleep(self.stall_s)
         super().tick(now)
 
 
@@ -86,7 +92,9 @@ def _serve(service, record_path, ready: queue.Queue, stop: threading.Event) -> N
 JOBS = {"auto": (6, 6.68), "exact": (8, 7.30)}
 
 
-def _wall_run(tmp_path, method: str, stall_at_s: float | None, stall_s: float = STALL_S):
+def _wall_run(
+    tmp_path, method: str, stall_at_s: float | None, stall_s: float = STALL_S, in_ramp=False
+):
     from codegen.config import config_with, load_config
     from runner.io.transports import parse_io
     from runner.plant.gantry import Gantry
@@ -102,6 +110,7 @@ def _wall_run(tmp_path, method: str, stall_at_s: float | None, stall_s: float = 
         watchdog_s=0.5,
         stall_at_s=stall_at_s,
         stall_s=stall_s,
+        in_ramp=in_ramp,
     )
     record = tmp_path / "plant.record"
     ready: queue.Queue = queue.Queue()
@@ -157,6 +166,15 @@ def test_a_stalled_plant_does_not_move_a_move_s_window(matiec, tmp_path, method)
     _assert_on_plan(result, service, method)
     # the stall happened: the plant's clock ended behind the wall's
     assert service.stall_at_s is None
+
+
+def test_a_plant_stalled_mid_ramp_plays_the_ramp_on_its_own_clock(matiec, tmp_path):
+    # from 8.50 s, in the second row's blended move out, at the first interval
+    # of a ramp section; the pulse module's clock is the plant's, so it stands
+    # with it
+    result, service = _wall_run(tmp_path, "auto", stall_at_s=8.50, in_ramp=True)
+    _assert_on_plan(result, service, "auto")
+    assert service.stall_at_s is None and service.stalled_in_ramp
 
 
 @pytest.fixture(autouse=True)
