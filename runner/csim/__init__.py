@@ -174,12 +174,6 @@ class CGantryParams(ctypes.Structure):
     ]
 
 
-class MotorSample(ctypes.Structure):
-    """plant.h pa_motor_sample: one interval of records.MotorRecord."""
-
-    _fields_ = [("t", ctypes.c_double), ("axis", (ctypes.c_double * len(ROTOR_COLUMNS)) * 2)]
-
-
 class PlantInputs(ctypes.Structure):
     """plant.h pa_plant_inputs, in PLANT_INPUTS order."""
 
@@ -270,6 +264,9 @@ class Polyline(ctypes.Structure):
 
 #: struct module layouts of the records read in bulk (native order, no padding
 #: but the trailing one of pa_change).
+#: plant.h PA_SAMPLE_COLUMNS: the motor record's time and each axis's RotorTrace columns.
+SAMPLE_COLUMNS = 1 + 2 * len(ROTOR_COLUMNS)
+
 BURST = struct.Struct("=ddqq")
 EVENT = struct.Struct("=dq")
 TIME = struct.Struct("=d")
@@ -289,7 +286,6 @@ MIRRORS = {
     "pa_change": Change,
     "pa_span": Span,
     "pa_polyline": Polyline,
-    "pa_motor_sample": MotorSample,
 }
 
 #: The C enumerations' names (NULL-terminated string arrays in the library)
@@ -332,7 +328,9 @@ _DECLARATIONS = {
     "pa_gantry_tray_advances": (_P, [_P]),
     "pa_gantry_limit_open": (_P, [_P]),
     "pa_gantry_fault_time": (ctypes.c_int, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_double)]),
-    "pa_gantry_motor_samples": (_P, [_P, ctypes.POINTER(ctypes.c_size_t)]),
+    "pa_gantry_motor_column": (_P, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_size_t)]),
+    "pa_gantry_motor_drop": (None, [_P, ctypes.c_int]),
+    "pa_gantry_motor_columns": (ctypes.c_int, []),
     "pa_gantry_rotor_pulses": (ctypes.c_double, [_P, ctypes.c_int]),
     "pa_gantry_at_steps": (_P, [_P, ctypes.c_int, ctypes.POINTER(ctypes.c_size_t)]),
     # loop.h
@@ -459,6 +457,8 @@ def load_library(path: Path) -> ctypes.CDLL:
             raise RuntimeError(
                 f"runner/csim: {c_name} and its mirror {mirror.__name__} differ in size"
             )
+    if lib.pa_gantry_motor_columns() != SAMPLE_COLUMNS:
+        raise RuntimeError("runner/csim: PA_SAMPLE_COLUMNS is not records.MotorRecord's columns")
     for fmt, mirror in ((BURST, Burst), (EVENT, Event), (CHANGE, Change)):
         if fmt.size != ctypes.sizeof(mirror):
             raise RuntimeError(f"runner/csim: struct layout {fmt.format} is not {mirror.__name__}")

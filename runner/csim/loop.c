@@ -213,7 +213,7 @@ PA_API size_t pa_sizeof(const char *type) {
         {"pa_span", sizeof(pa_span)}, {"pa_polyline", sizeof(pa_polyline)},
         {"pa_stepper_params", sizeof(pa_stepper_params)},
         {"pa_stepper_state", sizeof(pa_stepper_state)}, {"pa_stepper_stats", sizeof(pa_stepper_stats)},
-        {"pa_step_event", sizeof(pa_step_event)}, {"pa_motor_sample", sizeof(pa_motor_sample)}};
+        {"pa_step_event", sizeof(pa_step_event)}};
     for (size_t i = 0; i < sizeof sizes / sizeof sizes[0]; i++)
         if (strcmp(sizes[i].name, type) == 0) return sizes[i].size;
     return 0;

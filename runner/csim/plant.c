@@ -37,7 +37,11 @@ typedef struct {
     int oom;                   /* an allocation failed: the log is incomplete */
 } pa_pto;
 
-typedef struct { pa_motor_sample *v; size_t len, cap; } pa_samples;
+typedef struct {
+    double *col[PA_SAMPLE_COLUMNS];
+    size_t len, cap;
+    int dropped;               /* columns freed since the last full drop */
+} pa_samples;
 
 /* Gantry (and DynamicGantry's motors) */
 struct pa_gantry {
@@ -338,7 +342,7 @@ PA_API void pa_gantry_delete(pa_gantry *g) {
     pa_stepper_delete(g->motor[0]);
     pa_stepper_delete(g->motor[1]);
     free(g->events);
-    free(g->samples.v);
+    for (int k = 0; k < PA_SAMPLE_COLUMNS; k++) free(g->samples.col[k]);
     free(g->at_steps[0].v);
     free(g->at_steps[1].v);
     pto_free(&g->x);
@@ -502,15 +506,29 @@ static size_t burst_events(pa_gantry *g, int axis, double t0, double t1) {
     return out;
 }
 
+/* room for one more sample in every column */
+static int grow_samples(pa_samples *a) {
+    if (a->dropped) return 0; /* some columns were let go, the others not: no whole row */
+    if (a->len < a->cap) return 1;
+    size_t cap2 = a->cap ? 2 * a->cap : 256;
+    for (int k = 0; k < PA_SAMPLE_COLUMNS; k++) {
+        double *w = realloc(a->col[k], cap2 * sizeof *w);
+        if (!w) return 0;
+        a->col[k] = w;
+    }
+    a->cap = cap2;
+    return 1;
+}
+
 /* DynamicGantry.apply after the machine: both motors over the interval, one sample. */
 static void drive_motors(pa_gantry *g, double t_s, double t_end) {
     pa_samples *a = &g->samples;
-    if (!grow((void **)&a->v, &a->cap, a->len, sizeof *a->v)) {
+    if (!grow_samples(a)) {
         g->oom = 1;
         return;
     }
-    pa_motor_sample *sample = &a->v[a->len++];
-    sample->t = t_end;
+    size_t row = a->len++;
+    a->col[0][row] = t_end;
     for (int axis = 0; axis < 2; axis++) {
         pa_stepper *m = g->motor[axis];
         size_t n = burst_events(g, axis, t_s, t_end);
@@ -526,13 +544,13 @@ static void drive_motors(pa_gantry *g, double t_s, double t_end) {
         pa_stepper_stats st;
         pa_stepper_take_stats(m, &st);
         double pos = pa_stepper_position(m), cmd = pa_stepper_command(m);
-        double *v = sample->axis[axis];
-        v[0] = pos;
-        v[1] = cmd;
-        v[2] = st.steps ? st.lag_sum / (double)st.steps : cmd - pos;
-        v[3] = st.steps ? st.lag_peak : fabs(cmd - pos);
-        v[4] = st.steps ? st.pos_max : pos;
-        v[5] = st.steps ? st.pos_min : pos;
+        double *const *v = a->col + 1 + axis * PA_ROTOR_COLUMNS;
+        v[0][row] = pos;
+        v[1][row] = cmd;
+        v[2][row] = st.steps ? st.lag_sum / (double)st.steps : cmd - pos;
+        v[3][row] = st.steps ? st.lag_peak : fabs(cmd - pos);
+        v[4][row] = st.steps ? st.pos_max : pos;
+        v[5][row] = st.steps ? st.pos_min : pos;
     }
 }
 
@@ -588,10 +606,26 @@ PA_API const pa_event *pa_gantry_gripper(const pa_gantry *g) { return g->gripper
 PA_API const double *pa_gantry_tray_advances(const pa_gantry *g) { return g->tray_advances.v; }
 PA_API const pa_event *pa_gantry_limit_open(const pa_gantry *g) { return g->limit_open.v; }
 
-PA_API const pa_motor_sample *pa_gantry_motor_samples(const pa_gantry *g, size_t *n) {
+PA_API const double *pa_gantry_motor_column(const pa_gantry *g, int k, size_t *n) {
+    if (k < 0 || k >= PA_SAMPLE_COLUMNS || !g->samples.col[k]) {
+        *n = 0;
+        return NULL;
+    }
     *n = g->samples.len;
-    return g->samples.v;
+    return g->samples.col[k];
 }
+
+PA_API void pa_gantry_motor_drop(pa_gantry *g, int k) {
+    pa_samples *a = &g->samples;
+    if (k < 0 || k >= PA_SAMPLE_COLUMNS || !a->col[k]) return;
+    free(a->col[k]);
+    a->col[k] = NULL;
+    if (++a->dropped < PA_SAMPLE_COLUMNS) return;
+    a->len = a->cap = 0;
+    a->dropped = 0;
+}
+
+PA_API int pa_gantry_motor_columns(void) { return PA_SAMPLE_COLUMNS; }
 
 PA_API const double *pa_gantry_at_steps(const pa_gantry *g, int axis, size_t *n) {
     *n = g->at_steps[axis].len;

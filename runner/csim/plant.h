@@ -82,13 +82,13 @@ typedef struct {
     pa_stepper_params motor[2];        /* DynamicGantry.motor_params (X, Y) */
 } pa_gantry_params;
 
-/* One plant interval of the dynamic plant (records.py MotorRecord): its end,
-   and per axis (X, then Y) the RotorTrace columns in ROTOR_COLUMNS order. */
+/* The dynamic plant's samples (records.py MotorRecord), one a plant interval,
+   kept column by column: column 0 the interval's end, then per axis (X, then Y)
+   the RotorTrace columns in ROTOR_COLUMNS order (pos, cmd, lag_mean, lag_peak,
+   pos_max, pos_min).  A column is one block of doubles, so that the owner
+   copies it whole and lets C free it before it copies the next. */
 #define PA_ROTOR_COLUMNS 6
-typedef struct {
-    double t;
-    double axis[2][PA_ROTOR_COLUMNS];  /* pos, cmd, lag_mean, lag_peak, pos_max, pos_min */
-} pa_motor_sample;
+#define PA_SAMPLE_COLUMNS (1 + 2 * PA_ROTOR_COLUMNS)
 
 /* The PLC inputs the plant provides (runner/signals.py PLANT_INPUTS order). */
 typedef struct {
@@ -140,7 +140,14 @@ PA_API const pa_event *pa_gantry_limit_open(const pa_gantry *g);   /* (t, axis) 
 PA_API int pa_gantry_fault_time(const pa_gantry *g, int label, double *t);
 /* The dynamic plant: the intervals' samples so far (NULL, *n = 0 otherwise),
    valid until the next apply; where a rotor stands, pulses from the origin. */
-PA_API const pa_motor_sample *pa_gantry_motor_samples(const pa_gantry *g, size_t *n);
+/* Column k of the samples not yet dropped (n of them; NULL and 0 for no such column). */
+PA_API const double *pa_gantry_motor_column(const pa_gantry *g, int k, size_t *n);
+/* Free column k, once its owner has copied it; when every column is dropped the
+   samples start again from none.  A sample taken with only some dropped marks
+   the log incomplete (oom). */
+PA_API void pa_gantry_motor_drop(pa_gantry *g, int k);
+/* PA_SAMPLE_COLUMNS, for the owner's check */
+PA_API int pa_gantry_motor_columns(void);
 PA_API double pa_gantry_rotor_pulses(const pa_gantry *g, int axis);
 /* The dynamic plant: the rotor's position at each step event of an axis so
    far (RotorTrace.at_steps), valid until the next apply. */

@@ -19,6 +19,7 @@ from runner.csim import (
     BURST,
     EVENT,
     MAX_FAULTS,
+    SAMPLE_COLUMNS,
     TIME,
     CAxisState,
     CFault,
@@ -71,6 +72,25 @@ def _set_registers(r: Registers, values: tuple) -> None:
     )
 
 
+def _doubles(address: int | None, count: int) -> array:
+    """``count`` doubles at ``address`` in C's memory, copied into an array."""
+    out = array("d")
+    if count:
+        assert address is not None  # C gives an address with a count
+        out.frombytes(memoryview((ctypes.c_double * count).from_address(address)).cast("B"))
+    return out
+
+
+def _bursts(address: int | None, count: int) -> list[list]:
+    """The pulse log's ``count`` pa_burst records at ``address``, as the
+    Python gantry's lists; each record's tuple is let go as its list is made
+    (a list of the tuples first would hold both for a full tray's ~80k)."""
+    if not count:
+        return []
+    assert address is not None  # C gives an address with a count
+    return list(map(list, BURST.iter_unpack(ctypes.string_at(address, count * BURST.size))))
+
+
 class CGantry(Plant):
     """The C twin of :class:`runner.plant.gantry.Gantry` (``plant.c``), and
     with ``motors`` (X's and Y's :class:`codegen.motor.stepper.AxisParams`) of
@@ -100,8 +120,8 @@ class CGantry(Plant):
         lib = lib if lib is not None else get_lib()
         pending = sorted(self.faults, key=lambda f: f.at_s)  # as Gantry injects them
         self._labels: list[str] = []
-        array = (CFault * max(1, len(pending)))()
-        for slot, fault in zip(array, pending):
+        slots = (CFault * max(1, len(pending)))()
+        for slot, fault in zip(slots, pending):
             label = fault_label(fault)
             if label not in self._labels:
                 self._labels.append(label)
@@ -123,12 +143,14 @@ class CGantry(Plant):
         if motors is not None:
             c.dynamic = True
             c.motor[0], c.motor[1] = (stepper_params(p) for p in motors)
-        handle = lib.pa_gantry_new(ctypes.byref(c), array, len(pending))
+        handle = lib.pa_gantry_new(ctypes.byref(c), slots, len(pending))
         if not handle:
             raise MemoryError("pa_gantry_new refused the gantry (or its motors)")
         self._lib = lib
         self._handle: int | None = handle
         self._close = weakref.finalize(self, lib.pa_gantry_delete, handle)
+        # the motor samples taken from C so far (state()), by column
+        self._samples = [array("d") for _ in range(SAMPLE_COLUMNS)]
         self._in = PlantInputs()
         self._x, self._y = Registers(), Registers()
 
@@ -200,43 +222,34 @@ class CGantry(Plant):
         return x.position / s, y.position / s
 
     def _motor_record(self) -> MotorRecord | None:
-        """The dynamic plant's samples, asked of C in one block."""
+        """The dynamic plant's samples, taken from C column by column."""
         if self.motor_params is None:
             return None
-
+        lib, h = self._lib, self.handle
         n = ctypes.c_size_t()
-        address = self._lib.pa_gantry_motor_samples(self.handle, ctypes.byref(n))
-        width = 1 + 2 * len(ROTOR_COLUMNS)
-        # Each column is copied straight out of C's block: a copy of the whole
-        # block first (and its slices beside it) was two more blocks of some
-        # 12 MB at once for a full tray, the run's peak memory.
-        block = (
-            memoryview((ctypes.c_double * (n.value * width)).from_address(address))
-            if n.value
-            else memoryview(b"").cast("d")
-        )
-
-        def column(k: int) -> array:
-            out = array("d")
-            out.frombytes(block[k::width].tobytes())
-            return out
-
+        fresh = []
+        for k in range(SAMPLE_COLUMNS):
+            # each column is copied whole and then freed in C before the next
+            # is copied: C's block and its copy here never both hold a full
+            # tray's samples (13 doubles a scan, some 11 MB), the run's peak
+            fresh.append(_doubles(lib.pa_gantry_motor_column(h, k, ctypes.byref(n)), n.value))
+            lib.pa_gantry_motor_drop(h, k)
+        if len(self._samples[0]) and len(fresh[0]):
+            # new arrays: a record given before keeps what it held
+            self._samples = [old + new for old, new in zip(self._samples, fresh)]
+        elif len(fresh[0]):
+            self._samples = fresh
+        t, *columns = self._samples
         traces = []
         for a in range(2):
-            at = array("d")
-            address = self._lib.pa_gantry_at_steps(self.handle, a, ctypes.byref(n))
-            if n.value:
-                at.frombytes(ctypes.string_at(address, n.value * at.itemsize))
+            at = lib.pa_gantry_at_steps(h, a, ctypes.byref(n))
             traces.append(
                 RotorTrace(
-                    **{
-                        name: column(1 + a * len(ROTOR_COLUMNS) + k)
-                        for k, name in enumerate(ROTOR_COLUMNS)
-                    },
-                    at_steps=at,
+                    *columns[a * len(ROTOR_COLUMNS) : (a + 1) * len(ROTOR_COLUMNS)],
+                    at_steps=_doubles(at, n.value),
                 )
             )
-        return MotorRecord(self.motor_params[0].microstepping, column(0), *traces)
+        return MotorRecord(self.motor_params[0].microstepping, t, *traces)
 
     # -- the state --------------------------------------------------------
     def _axis_record(self, axis: int) -> CAxisState:
@@ -248,7 +261,7 @@ class CGantry(Plant):
         lib, h = self._lib, self.handle
         s = self._axis_record(axis)
         log = PulseTrainLog(
-            [list(b) for b in read_array(lib.pa_gantry_bursts(h, axis), s.n_bursts, BURST)],
+            _bursts(lib.pa_gantry_bursts(h, axis), s.n_bursts),
             [t for (t,) in read_array(lib.pa_gantry_starts(h, axis), s.n_starts, TIME)],
             [t for (t,) in read_array(lib.pa_gantry_switches(h, axis), s.n_switches, TIME)],
         )

@@ -27,9 +27,11 @@ the paper's Table 8 points along trajectory 1 (:func:`table8_rotor`).
 from __future__ import annotations
 
 import math
+from array import array
 from bisect import bisect_left, bisect_right
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Any, cast
 
 from codegen.motor.motor_metrics import MoveSpan, SampledMove, deviation_at_x, sampled_move
@@ -87,9 +89,9 @@ class _Steps:
 
     def __init__(self, a: AxisPulses) -> None:
         self.a = a
-        self.cum = [0]
-        for _, _, n, step in a.bursts:
-            self.cum.append(self.cum[-1] + (n if step else 0))
+        self.cum = array(
+            "q", accumulate((n if step else 0 for _, _, n, step in a.bursts), initial=0)
+        )
 
     def index(self, i: int) -> int:
         """The step event of pulse ``i`` (that of the next step event if ``i`` was lost)."""

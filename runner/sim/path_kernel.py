@@ -9,8 +9,8 @@ over the library :mod:`runner.csim` builds, or None where it cannot be built
 from __future__ import annotations
 
 import ctypes
-import struct
-from itertools import chain
+from array import array
+from operator import itemgetter
 
 from codegen.errors import PickarmError
 from runner.csim import BURST, DOUBLES, Polyline, Span, get_lib
@@ -18,15 +18,24 @@ from runner.csim import BURST, DOUBLES, Polyline, Span, get_lib
 
 def packed_bursts(axis) -> bytes:
     """The bursts of a :class:`runner.sim.pulse_accounting.AxisPulses` as an array of
-    pa_burst, built once per index and kept in its scratch space.  One
-    struct.pack of the whole log is several times faster than filling an
-    array('d') from the bursts."""
+    pa_burst, built once per index and kept in its scratch space.  Each field
+    is written as one strided column of the record array (a C loop each):
+    a single ``struct.pack`` of the whole log would compile a format of four
+    codes a burst, which the struct module then keeps in its cache (some
+    6 MB an axis for a full tray, for the rest of the process)."""
     packed = axis.scratch.get("pa_burst")
     if packed is None:
         bursts = axis.bursts
-        packed = axis.scratch["pa_burst"] = struct.pack(
-            "=" + "ddqq" * len(bursts), *chain.from_iterable(bursts)
-        )
+        width = BURST.size // 8  # pa_burst: double, double, int64, int64
+        out = bytearray(BURST.size * len(bursts))
+        doubles, longs = memoryview(out).cast("d"), memoryview(out).cast("q")
+        for k, (view, code) in enumerate(
+            ((doubles, "d"), (doubles, "d"), (longs, "q"), (longs, "q"))
+        ):
+            view[k::width] = array(code, map(itemgetter(k), bursts))
+        doubles.release()
+        longs.release()
+        packed = axis.scratch["pa_burst"] = bytes(out)
     return packed
 
 

@@ -14,6 +14,7 @@ them as it emits), which the bisections rely on.
 from __future__ import annotations
 
 import math
+from array import array
 from bisect import bisect_left, bisect_right
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -49,11 +50,13 @@ class AxisPulses:
 
     def __init__(self, bursts: list[list], starts: list[float], start_position: int) -> None:
         self.bursts = bursts
-        self.firsts = list(map(itemgetter(0), bursts))
+        # typed arrays, not lists: a full tray's ~80k bursts an axis would
+        # hold an int object of 28 bytes for every count and position
+        self.firsts = array("d", map(itemgetter(0), bursts))
         counts = list(map(itemgetter(2), bursts))
-        self.cum = list(accumulate(counts, initial=0))
-        self.pos = list(
-            accumulate(map(mul, counts, map(itemgetter(3), bursts)), initial=start_position)
+        self.cum = array("q", accumulate(counts, initial=0))
+        self.pos = array(
+            "q", accumulate(map(mul, counts, map(itemgetter(3), bursts)), initial=start_position)
         )
         self.starts = starts
         self.scratch: dict = {}

@@ -129,6 +129,26 @@ def test_the_record_is_a_copy_and_the_samples_bound_the_scan(params, motors):
     assert y.cmd[-1] == (840 - 20) / 1 and state.y.position == 820
 
 
+def test_the_c_record_is_a_copy_and_a_later_state_adds_the_scans_since(params, motors):
+    """CGantry takes the samples out of C at each state(): a record given
+    before is left as it was, a later one holds every scan, as Python's."""
+    py = DynamicGantry(params, motors)
+    c = c_gantry.CGantry(params, motors=motors)
+    out = {**IDLE, "XEnable": True, "XFreq": 333.3, "XDir": True, "XPreset": 30}
+    for k in range(60):
+        py.apply(out, k * 1e-3, 1e-3), c.apply(out, k * 1e-3, 1e-3)
+    first_py, first_c = py.state(), c.state()
+    before = repr(first_c.motor)
+    assert first_c == first_py and len(first_c.motor.t) == 60
+    assert c.state() == first_py  # nothing new: the same samples again
+    for k in range(60, 100):
+        py.apply(out, k * 1e-3, 1e-3), c.apply(out, k * 1e-3, 1e-3)
+    assert repr(first_c.motor) == before
+    later = c.state()
+    assert later == py.state() and len(later.motor.t) == 100
+    assert later.motor.x.pos[:60] == first_c.motor.x.pos
+
+
 def test_plants_are_named_as_the_configuration_names_them():
     from codegen.config import PLANTS as NAMES
 
