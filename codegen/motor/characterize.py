@@ -37,6 +37,7 @@ import bisect
 import dataclasses
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from codegen.errors import PickarmError
@@ -99,11 +100,22 @@ def rpm(p: AxisParams, full_steps_per_s: float) -> float:
 def passive_torque_n_m(p: AxisParams, omega: float) -> float:
     """Damping, friction and gravity at speed ``omega`` (rad/s), as the model
     applies them (positive opposes + motion)."""
+    return passive_torque(p)(omega)
+
+
+def passive_torque(p: AxisParams) -> Callable[[float], float]:
+    """:func:`passive_torque_n_m` of ``p`` as a function of the speed, its
+    constants taken once (a run's torque margin asks it at every window)."""
     wf = FRICTION_WIDTH_RAD_S
-    sat = max(-1.0, min(1.0, omega / wf))
     eta = p.efficiency
-    gravity = p.gravity_n_m * (0.5 * (1 / eta + eta) + 0.5 * (1 / eta - eta) * sat)
-    return p.viscous_n_m_s * omega + p.coulomb_n_m * sat + gravity
+    mid, half = 0.5 * (1 / eta + eta), 0.5 * (1 / eta - eta)
+    gravity_n_m, viscous, coulomb = p.gravity_n_m, p.viscous_n_m_s, p.coulomb_n_m
+
+    def torque(omega: float) -> float:
+        sat = max(-1.0, min(1.0, omega / wf))
+        return viscous * omega + coulomb * sat + gravity_n_m * (mid + half * sat)
+
+    return torque
 
 
 def natural_frequency_hz(p: AxisParams, detent: bool = False) -> float:
@@ -488,7 +500,7 @@ def run_torque_margin_n_m(
     less what the motion needs there (J alpha and the load's torques, from the
     command's speed and acceleration averaged over the window).  None when the
     span is shorter than two windows."""
-    from codegen.motor.motor_metrics import available_torque_n_m
+    from codegen.motor.motor_metrics import torque_at
 
     t, cmd = trace.t, trace.cmd
     lo = t[0] if t0 is None else t0
@@ -502,11 +514,15 @@ def run_torque_margin_n_m(
 
     at = [cmd[min(len(t) - 1, bisect.bisect_left(t, m))] for m in marks]
     speeds = [(b - a) / window_s for a, b in itertools.pairwise(at)]  # full steps/s
+    available, passive = torque_at(curve), passive_torque(p)
+    inertia, rad = p.inertia_kg_m2, p.rad_per_full_step  # rad_s(p, v) = v * rad
     margin = math.inf
     for v0, v1 in itertools.pairwise(speeds):
         v = 0.5 * (v0 + v1)
-        need = p.inertia_kg_m2 * rad_s(p, (v1 - v0) / window_s) + passive_torque_n_m(p, rad_s(p, v))
-        margin = min(margin, available_torque_n_m(curve, v) / safety_factor - abs(need))
+        need = inertia * (((v1 - v0) / window_s) * rad) + passive(v * rad)
+        here = available(v) / safety_factor - abs(need)
+        if here < margin:  # min(margin, here)
+            margin = here
     return margin
 
 

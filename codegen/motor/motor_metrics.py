@@ -31,9 +31,8 @@ position) and the span of the move.  Pure Python, like the model.
 from __future__ import annotations
 
 import bisect
-import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 #: Full steps per electrical cycle: the unit of a real step loss.
@@ -150,17 +149,32 @@ def available_torque_n_m(curve: Sequence[CurvePoint], full_steps_per_s: float) -
     """The pull-out torque at a speed, linear between the curve's points; below
     the first point the first value holds, beyond the last the torque is 0
     (the curve says nothing there, so nothing is promised)."""
+    return torque_at(curve)(full_steps_per_s)
+
+
+def torque_at(curve: Sequence[CurvePoint]) -> Callable[[float], float]:
+    """:func:`available_torque_n_m` of ``curve`` as a function of the speed,
+    the curve sorted once: a run's torque margin asks it at every window."""
     pts = sorted(curve, key=lambda p: p.full_steps_per_s)
-    s = abs(full_steps_per_s)
-    if not pts or s > pts[-1].full_steps_per_s * (1 + 1e-9):
-        return 0.0
-    if s <= pts[0].full_steps_per_s:
-        return pts[0].torque_n_m
-    for a, b in itertools.pairwise(pts):
-        if s <= b.full_steps_per_s:
-            u = (s - a.full_steps_per_s) / (b.full_steps_per_s - a.full_steps_per_s)
-            return a.torque_n_m + u * (b.torque_n_m - a.torque_n_m)
-    return pts[-1].torque_n_m
+    speeds = [p.full_steps_per_s for p in pts]
+    if not pts:
+        return lambda full_steps_per_s: 0.0
+    top = pts[-1].full_steps_per_s * (1 + 1e-9)
+
+    def at(full_steps_per_s: float) -> float:
+        s = abs(full_steps_per_s)
+        if s > top:
+            return 0.0
+        if s <= speeds[0]:
+            return pts[0].torque_n_m
+        k = bisect.bisect_left(speeds, s)  # the first point at or above s
+        if k == len(pts):
+            return pts[-1].torque_n_m
+        a, b = pts[k - 1], pts[k]
+        u = (s - a.full_steps_per_s) / (b.full_steps_per_s - a.full_steps_per_s)
+        return a.torque_n_m + u * (b.torque_n_m - a.torque_n_m)
+
+    return at
 
 
 def torque_margin_n_m(

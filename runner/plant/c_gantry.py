@@ -81,14 +81,16 @@ def _doubles(address: int | None, count: int) -> array:
     return out
 
 
-def _bursts(address: int | None, count: int) -> list[list]:
+def _bursts(address: int | None, count: int) -> tuple[list[list], bytes]:
     """The pulse log's ``count`` pa_burst records at ``address``, as the
-    Python gantry's lists; each record's tuple is let go as its list is made
-    (a list of the tuples first would hold both for a full tray's ~80k)."""
+    Python gantry's lists, and the records themselves; each record's tuple is
+    let go as its list is made (a list of the tuples first would hold both
+    for a full tray's ~80k)."""
     if not count:
-        return []
+        return [], b""
     assert address is not None  # C gives an address with a count
-    return list(map(list, BURST.iter_unpack(ctypes.string_at(address, count * BURST.size))))
+    packed = ctypes.string_at(address, count * BURST.size)
+    return list(map(list, BURST.iter_unpack(packed))), packed
 
 
 class CGantry(Plant):
@@ -260,10 +262,12 @@ class CGantry(Plant):
     def _axis_state(self, axis: int) -> AxisState:
         lib, h = self._lib, self.handle
         s = self._axis_record(axis)
+        bursts, packed = _bursts(lib.pa_gantry_bursts(h, axis), s.n_bursts)
         log = PulseTrainLog(
-            _bursts(lib.pa_gantry_bursts(h, axis), s.n_bursts),
+            bursts,
             [t for (t,) in read_array(lib.pa_gantry_starts(h, axis), s.n_starts, TIME)],
             [t for (t,) in read_array(lib.pa_gantry_switches(h, axis), s.n_switches, TIME)],
+            packed,
         )
         return AxisState(
             s.position,

@@ -30,6 +30,10 @@ class PulseTrainLog:
     bursts: list[list] = field(default_factory=list)
     starts: list[float] = field(default_factory=list)  # times the axis left standstill
     switches: list[float] = field(default_factory=list)  # times a queued segment was taken
+    # The C plant's finished log also as it held it, pa_burst records
+    # (runner/csim BURST) of exactly these bursts: the path kernels read them
+    # instead of packing the lists again.  None for a log that still grows.
+    packed: bytes | None = field(default=None, compare=False, repr=False)
 
     def pulse_times(self):
         """All pulse times and their steps as two numpy arrays, in time order."""

@@ -103,6 +103,33 @@ def _step_of(a: AxisPulses, i: int) -> int:
     return a.bursts[bisect_right(a.cum, i) - 1][3]
 
 
+def _stepped(
+    a: AxisPulses, steps: _Steps, at_steps, i0: int, i1: int
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The times of pulses ``i0 .. i1 - 1`` that the drive took (the lost ones
+    left out) and the rotor's position at each: :meth:`AxisPulses.time` and
+    ``at_steps[steps.index(i)]`` of each, walked burst by burst instead of
+    a bisection a pulse."""
+    times: list[float] = []
+    positions: list[float] = []
+    i = i0
+    b = bisect_right(a.cum, i) - 1
+    while i < i1:
+        t_first, period, n, step = a.bursts[b]
+        j = i - a.cum[b]
+        take = min(n - j, i1 - i)
+        if step and take == 1:  # most bursts of a ramp: one pulse each
+            times.append(t_first + j * period)
+            positions.append(at_steps[steps.cum[b] + j])
+        elif step and take > 0:
+            times.extend([t_first + k * period for k in range(j, j + take)])
+            first = steps.cum[b] + j
+            positions.extend(at_steps[first : first + take])
+        i += max(take, 0)
+        b += 1
+    return tuple(times), tuple(positions)
+
+
 def _span(
     a: AxisPulses,
     steps: _Steps,
@@ -126,9 +153,7 @@ def _span(
     # the first section's pulses the drive took, with the rotor at each (none
     # when the table gives the axis no section: no start settle to measure)
     end = min(i0 + first.pulses, i1) if first is not None else i0
-    kept = [i for i in range(i0, end) if _step_of(a, i)]
-    times = tuple(a.time(i) for i in kept)
-    positions = tuple(at_steps[steps.index(i)] for i in kept)
+    times, positions = _stepped(a, steps, at_steps, i0, end)
     return MoveSpan(
         t_start,
         t_first,

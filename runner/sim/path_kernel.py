@@ -24,6 +24,11 @@ def packed_bursts(axis) -> bytes:
     codes a burst, which the struct module then keeps in its cache (some
     6 MB an axis for a full tray, for the rest of the process)."""
     packed = axis.scratch.get("pa_burst")
+    if packed is None and axis.packed is not None:
+        # the C plant's own records of these bursts
+        if len(axis.packed) != BURST.size * len(axis.bursts):
+            raise ValueError("packed_bursts: the packed log is not of these bursts")
+        packed = axis.scratch["pa_burst"] = axis.packed
     if packed is None:
         bursts = axis.bursts
         width = BURST.size // 8  # pa_burst: double, double, int64, int64

@@ -46,10 +46,17 @@ class AxisPulses:
     run, not once per move.
     """
 
-    __slots__ = ("bursts", "cum", "firsts", "pos", "scratch", "starts")
+    __slots__ = ("bursts", "cum", "firsts", "packed", "pos", "scratch", "starts")
 
-    def __init__(self, bursts: list[list], starts: list[float], start_position: int) -> None:
+    def __init__(
+        self,
+        bursts: list[list],
+        starts: list[float],
+        start_position: int,
+        packed: bytes | None = None,
+    ) -> None:
         self.bursts = bursts
+        self.packed = packed  # the bursts as C's pa_burst records, when a C plant gave them
         # typed arrays, not lists: a full tray's ~80k bursts an axis would
         # hold an int object of 28 bytes for every count and position
         self.firsts = array("d", map(itemgetter(0), bursts))
@@ -63,7 +70,7 @@ class AxisPulses:
 
     @classmethod
     def from_log(cls, log: PulseTrainLog, start_position: int) -> AxisPulses:
-        return cls(log.bursts, log.starts, start_position)
+        return cls(log.bursts, log.starts, start_position, log.packed)
 
     @property
     def total(self) -> int:

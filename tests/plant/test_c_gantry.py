@@ -220,3 +220,26 @@ def test_the_earliest_of_several_estops_is_logged_by_both_twins(params):
     faults = (EStop(1e-3), EStop(1e-9))  # both pressed by the first check, at 1 ms
     py, c = run_both(params, faults, [IDLE] * 4, 0.001)
     assert py.state().log.fault_times == c.state().log.fault_times == {"estop": 1e-9}
+
+
+def test_the_c_log_carries_its_bursts_packed_as_the_kernels_pack_them(csim_lib):
+    """CGantry's pulse logs keep C's pa_burst records beside the lists; the
+    path kernels take them instead of packing the lists, so they must be the
+    lists' own packing, byte for byte (a Python log has none)."""
+    from runner.sim.path_kernel import packed_bursts
+    from runner.sim.pulse_accounting import AxisPulses
+
+    params = GantryParams.from_config(load_config(None))
+    c = c_gantry.CGantry(params)
+    out = {**IDLE, "XEnable": True, "XFreq": 900.0, "XDir": True, "XPreset": 40}
+    out |= {"YEnable": True, "YFreq": 333.3, "YDir": False, "YPreset": 7}
+    for k in range(80):
+        c.apply(out, k * 1e-3, 1e-3)
+    state = c.state()
+    for log in (state.x.log, state.y.log):
+        assert log.bursts and log.packed is not None
+        with_packed = AxisPulses.from_log(log, 0)
+        repacked = AxisPulses(log.bursts, log.starts, 0)  # no packed records: packs the lists
+        assert packed_bursts(with_packed) == packed_bursts(repacked)
+        assert with_packed.packed is log.packed
+    assert Gantry(params).state().x.log.packed is None
