@@ -5,7 +5,7 @@
  * simulation without leaving C.  In dynamic mode (pa_gantry_params.dynamic)
  * it is the twin of runner/plant/dynamic.py (DynamicGantry): a stepper.h
  * model on each axis, driven by the pulse outputs' step events, the carriage
- * and the encoders following the rotors, one pa_motor_sample per interval.  Same IEEE double arithmetic in the same
+ * and the encoders following the rotors, one motor sample per interval (by column).  Same IEEE double arithmetic in the same
  * operation order (built with -ffp-contract=off), same burst log, same event
  * logs; the Python classes stay the reference, and the tests run both on the
  * same register sequences and compare every number.
