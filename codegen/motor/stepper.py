@@ -583,12 +583,19 @@ class StepperAxis:
             _HALF / p.rotor_teeth / p.command_filter_s,
         )
 
-    def _averaged(self, h: float, n: int) -> None:
-        """``n`` RK4 steps of length ``h`` with the averaged bridge: the
-        current-fed chopper, or (``lr``) the L/R voltage drive: the supply
-        ``+-V = (R + R_s) i_ref`` through the series resistance, so the
-        winding sees ``(R + R_s) i_ref - R_s i`` and the back-EMF stays in
-        the loop."""
+    def _bridge(self):
+        """The averaged bridge's right-hand side, one for both integrators
+        (:meth:`_averaged`, :meth:`_exponential`), as ``(hold, f, lt)``:
+        ``hold(cf)``, the bridge's hold voltages (R + lt) i_ref; ``f(th, w, ia,
+        ib, cf, ha, hb)``, the derivatives of the rotor angle, its speed and the
+        phase currents, the supply's power as the bridge gives it (``v i``: the
+        fixed step's energy), the filtered command's derivative, the bridge
+        voltages (the clamp's state) and the supply's power as the windings
+        take it (``R i^2 + e i``: the exponential integrator's); ``lt``, the
+        bridge's feedback gain.  The current chopper feeds the back-EMF
+        forward; the L/R voltage drive (``lr``) is the supply ``+-V = (R +
+        R_s) i_ref`` through the series resistance, so the winding sees ``(R +
+        R_s) i_ref - R_s i`` and the back-EMF stays in the loop."""
         s, p = self.state, self.p
         (nr, km, td, r, inv_l, inv_j, b, cslope, tc, gmid, gslope, ghalf, dmp, inv_tf, kf) = (
             self._rhs_constants()
@@ -600,119 +607,8 @@ class StepperAxis:
         hold_a, hold_b = r * ra + lt * ra, r * rb + lt * rb
         interp, ipk = p.interpolate, p.peak_current_a
         t_load = self.load_torque_n_m
-        energy = self.track_energy
         wf = FRICTION_WIDTH_RAD_S
         cmd = s.n / p.microstepping
-
-        def f(th, w, ia, ib, cf):
-            x = nr * th
-            sn = math.sin(x)
-            cs = math.cos(x)
-            ea = -km * w * sn
-            eb = km * w * cs
-            if interp:
-                a = _QUARTER + cf * _HALF
-                qa = ipk * math.cos(a)
-                qb = ipk * math.sin(a)
-                ha = r * qa + lt * qa
-                hb = r * qb + lt * qb
-            else:
-                ha = hold_a
-                hb = hold_b
-            if feed:
-                va = ha + ea - lt * ia
-                vb = hb + eb - lt * ib
-                if va > vmax:
-                    va = vmax
-                elif va < -vmax:
-                    va = -vmax
-                if vb > vmax:
-                    vb = vmax
-                elif vb < -vmax:
-                    vb = -vmax
-            else:  # the supply through the series resistor: no bridge limit
-                va = ha - lt * ia
-                vb = hb - lt * ib
-            te = km * (ib * cs - ia * sn) - td * 4.0 * sn * cs * (cs * cs - sn * sn)
-            if w > wf:
-                load = tc + gmid + ghalf
-            elif w < -wf:
-                load = -tc + gmid - ghalf
-            else:
-                load = (cslope + gslope) * w + gmid
-            lead = cmd - cf
-            dw = (te - b * w - dmp * (w - kf * lead) - load - t_load) * inv_j
-            return (
-                w,
-                dw,
-                (va - r * ia - ea) * inv_l,
-                (vb - r * ib - eb) * inv_l,
-                va * ia + vb * ib,
-                lead * inv_tf,
-            )
-
-        th, w, ia, ib, e_in, cf = s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j, s.cmd_f
-        h2, h6 = 0.5 * h, h / 6.0
-        rec, every = self.trace is not None, self.record_every or 0  # a trace has its period
-        st = self.stats
-        t = s.t
-        for _ in range(n):
-            d1 = f(th, w, ia, ib, cf)
-            d2 = f(
-                th + h2 * d1[0], w + h2 * d1[1], ia + h2 * d1[2], ib + h2 * d1[3], cf + h2 * d1[5]
-            )
-            d3 = f(
-                th + h2 * d2[0], w + h2 * d2[1], ia + h2 * d2[2], ib + h2 * d2[3], cf + h2 * d2[5]
-            )
-            d4 = f(th + h * d3[0], w + h * d3[1], ia + h * d3[2], ib + h * d3[3], cf + h * d3[5])
-            th += h6 * (d1[0] + 2.0 * (d2[0] + d3[0]) + d4[0])
-            w += h6 * (d1[1] + 2.0 * (d2[1] + d3[1]) + d4[1])
-            ia += h6 * (d1[2] + 2.0 * (d2[2] + d3[2]) + d4[2])
-            ib += h6 * (d1[3] + 2.0 * (d2[3] + d3[3]) + d4[3])
-            cf += h6 * (d1[5] + 2.0 * (d2[5] + d3[5]) + d4[5])
-            if energy:
-                e_in += h6 * (d1[4] + 2.0 * (d2[4] + d3[4]) + d4[4])
-            t += h
-            if st is not None:
-                st.note((nr * th - _QUARTER) / _HALF, cf if interp else cmd)
-            if rec:
-                self._since_record += 1
-                if self._since_record >= every:
-                    self._since_record = 0
-                    s.theta, s.omega, s.i_a, s.i_b, s.cmd_f = th, w, ia, ib, cf
-                    self._record(t)
-        s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j, s.cmd_f = th, w, ia, ib, e_in, cf
-        if st is not None:
-            st.steps += n
-        self.substeps += n
-
-    def _exponential(self, h: float, n: int, may_rest: bool) -> None:
-        """``n`` steps of length ``h`` of the exponential integrator with the
-        averaged bridge (or the L/R drive): the command filter exactly, each
-        phase's current by ETDRK4 about its linear decay while its bridge is
-        inside the supply's limits, the rest by RK4 (module docstring,
-        "Integrator").  With ``may_rest`` (no trace, no energy), an axis at
-        rest (:data:`REST_OMEGA_RAD_S` and the others) is left as it is."""
-        s, p = self.state, self.p
-        (nr, km, td, r, inv_l, inv_j, b, cslope, tc, gmid, gslope, ghalf, dmp, inv_tf, kf) = (
-            self._rhs_constants()
-        )
-        ra, rb = self.refs[s.n % self.cycle]
-        vmax = p.supply_v
-        feed = p.chopper != "lr"  # a current chopper feeds the back-EMF forward
-        lt = p.inductance_h / p.current_tau_s if feed else p.series_ohm
-        hold_a, hold_b = r * ra + lt * ra, r * rb + lt * rb
-        interp, ipk = p.interpolate, p.peak_current_a
-        t_load = self.load_torque_n_m
-        energy = self.track_energy
-        wf = FRICTION_WIDTH_RAD_S
-        cmd = s.n / p.microstepping
-        a_free = (r + lt) * inv_l
-        free = etd_coefficients(a_free, h)
-        plain = (1.0, 1.0, 0.5 * h, h / 6.0, h / 3.0, h / 6.0)
-        e_half = math.exp(-0.5 * h * inv_tf)
-        e_full = math.exp(-h * inv_tf)
-        half_l = 0.5 * p.inductance_h
 
         def hold(cf):
             """The bridge's hold voltages (R + lt) i_ref: of the filtered
@@ -752,16 +648,87 @@ class StepperAxis:
                 load = -tc + gmid - ghalf
             else:
                 load = (cslope + gslope) * w + gmid
-            dw = (te - b * w - dmp * (w - kf * (cmd - cf)) - load - t_load) * inv_j
+            lead = cmd - cf
+            dw = (te - b * w - dmp * (w - kf * lead) - load - t_load) * inv_j
             return (
                 w,
                 dw,
                 (va - r * ia - ea) * inv_l,
                 (vb - r * ib - eb) * inv_l,
-                r * (ia * ia + ib * ib) + (ea * ia + eb * ib),
+                va * ia + vb * ib,
+                lead * inv_tf,
                 va,
                 vb,
+                r * (ia * ia + ib * ib) + (ea * ia + eb * ib),
             )
+
+        return hold, f, lt
+
+    def _averaged(self, h: float, n: int) -> None:
+        """``n`` RK4 steps of length ``h`` with the averaged bridge (the
+        current-fed chopper or the L/R voltage drive, :meth:`_bridge`)."""
+        s, p = self.state, self.p
+        hold, f, _ = self._bridge()
+        nr, interp = p.rotor_teeth, p.interpolate
+        energy = self.track_energy
+        cmd = s.n / p.microstepping
+
+        th, w, ia, ib, e_in, cf = s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j, s.cmd_f
+        h2, h6 = 0.5 * h, h / 6.0
+        rec, every = self.trace is not None, self.record_every or 0  # a trace has its period
+        st = self.stats
+        t = s.t
+        for _ in range(n):
+            d1 = f(th, w, ia, ib, cf, *hold(cf))
+            c2 = cf + h2 * d1[5]
+            d2 = f(th + h2 * d1[0], w + h2 * d1[1], ia + h2 * d1[2], ib + h2 * d1[3], c2, *hold(c2))
+            c3 = cf + h2 * d2[5]
+            d3 = f(th + h2 * d2[0], w + h2 * d2[1], ia + h2 * d2[2], ib + h2 * d2[3], c3, *hold(c3))
+            c4 = cf + h * d3[5]
+            d4 = f(th + h * d3[0], w + h * d3[1], ia + h * d3[2], ib + h * d3[3], c4, *hold(c4))
+            th += h6 * (d1[0] + 2.0 * (d2[0] + d3[0]) + d4[0])
+            w += h6 * (d1[1] + 2.0 * (d2[1] + d3[1]) + d4[1])
+            ia += h6 * (d1[2] + 2.0 * (d2[2] + d3[2]) + d4[2])
+            ib += h6 * (d1[3] + 2.0 * (d2[3] + d3[3]) + d4[3])
+            cf += h6 * (d1[5] + 2.0 * (d2[5] + d3[5]) + d4[5])
+            if energy:
+                e_in += h6 * (d1[4] + 2.0 * (d2[4] + d3[4]) + d4[4])
+            t += h
+            if st is not None:
+                st.note((nr * th - _QUARTER) / _HALF, cf if interp else cmd)
+            if rec:
+                self._since_record += 1
+                if self._since_record >= every:
+                    self._since_record = 0
+                    s.theta, s.omega, s.i_a, s.i_b, s.cmd_f = th, w, ia, ib, cf
+                    self._record(t)
+        s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j, s.cmd_f = th, w, ia, ib, e_in, cf
+        if st is not None:
+            st.steps += n
+        self.substeps += n
+
+    def _exponential(self, h: float, n: int, may_rest: bool) -> None:
+        """``n`` steps of length ``h`` of the exponential integrator with the
+        averaged bridge (or the L/R drive): the command filter exactly, each
+        phase's current by ETDRK4 about its linear decay while its bridge is
+        inside the supply's limits, the rest by RK4 (module docstring,
+        "Integrator").  With ``may_rest`` (no trace, no energy), an axis at
+        rest (:data:`REST_OMEGA_RAD_S` and the others) is left as it is."""
+        s, p = self.state, self.p
+        hold, f, lt = self._bridge()
+        nr, r, inv_l = p.rotor_teeth, p.resistance_ohm, 1.0 / p.inductance_h
+        inv_tf = 1.0 / p.command_filter_s
+        vmax = p.supply_v
+        feed = p.chopper != "lr"  # a current chopper's bridge clamps at the supply
+        interp = p.interpolate
+        energy = self.track_energy
+        cmd = s.n / p.microstepping
+        a_free = (r + lt) * inv_l
+        free = etd_coefficients(a_free, h)
+        plain = (1.0, 1.0, 0.5 * h, h / 6.0, h / 3.0, h / 6.0)
+        e_half = math.exp(-0.5 * h * inv_tf)
+        e_full = math.exp(-h * inv_tf)
+        half_l = 0.5 * p.inductance_h
 
         th, w, ia, ib, e_in, cf = s.theta, s.omega, s.i_a, s.i_b, s.energy_in_j, s.cmd_f
         h2, h6 = 0.5 * h, h / 6.0
@@ -791,11 +758,11 @@ class StepperAxis:
             ha2, hb2 = hold(cf_end)
             d1 = f(th, w, ia, ib, cf, ha0, hb0)
             # a phase whose bridge is at the supply's limit has no fast decay to take exactly
-            if free is not None and not (feed and (d1[5] == vmax or d1[5] == -vmax)):
+            if free is not None and not (feed and (d1[6] == vmax or d1[6] == -vmax)):
                 ka, (pa, pa2, qa, fa1, fa2, fa3) = a_free, free
             else:
                 ka, (pa, pa2, qa, fa1, fa2, fa3) = 0.0, plain
-            if free is not None and not (feed and (d1[6] == vmax or d1[6] == -vmax)):
+            if free is not None and not (feed and (d1[7] == vmax or d1[7] == -vmax)):
                 kb, (pb, pb2, qb, fb1, fb2, fb3) = a_free, free
             else:
                 kb, (pb, pb2, qb, fb1, fb2, fb3) = 0.0, plain
@@ -816,7 +783,7 @@ class StepperAxis:
             ib1 = pb2 * ib + fb1 * nb1 + fb2 * (nb2 + nb3) + fb3 * nb4
             if energy:  # the supply's work as the windings take it (module docstring)
                 e_in += half_l * ((ia1 * ia1 + ib1 * ib1) - (ia * ia + ib * ib)) + h6 * (
-                    d1[4] + 2.0 * (d2[4] + d3[4]) + d4[4]
+                    d1[8] + 2.0 * (d2[8] + d3[8]) + d4[8]
                 )
             ia, ib = ia1, ib1
             cf = cf_end

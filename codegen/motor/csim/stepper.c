@@ -166,31 +166,37 @@ static inline double load_of(const rhs_constants *c, double w) {
 
 typedef struct { double th, w, ia, ib, e, cf; } rk_state;
 
-/* what _averaged's f closes over */
+/* what _bridge's hold and f close over */
 typedef struct {
     double hold_a, hold_b, lt, vmax, t_load, ipk, cmd;
     int feed, interp;
 } bridge;
 
-/* _averaged's f */
-static inline rk_state f_averaged(const rhs_constants *c, const bridge *g, double th, double w, double ia,
-                                  double ib, double cf) {
+typedef struct { double a, b; } hold_v;
+
+/* _bridge's hold: the bridge's (R + lt) i_ref, of the filtered command when interpolating */
+static inline hold_v hold_of(const rhs_constants *c, const bridge *g, double cf) {
+    if (!g->interp) return (hold_v){g->hold_a, g->hold_b};
+    double a = QUARTER + cf * HALF;
+    double qa = g->ipk * cos(a);
+    double qb = g->ipk * sin(a);
+    return (hold_v){c->r * qa + g->lt * qa, c->r * qb + g->lt * qb};
+}
+
+/* _bridge's f, the right-hand side of both integrators: the derivatives, the
+   supply's power as the bridge gives it (e_bridge: the fixed step's) and as the
+   windings take it (e_windings: the exponential integrator's), the bridge
+   voltages (the clamp's state) */
+typedef struct { double th, w, ia, ib, e_bridge, cf, va, vb, e_windings; } bridge_deriv;
+
+static inline bridge_deriv bridge_f(const rhs_constants *c, const bridge *g, double th, double w,
+                                        double ia, double ib, double cf, hold_v hv) {
     double x = c->nr * th;
     double sn = sin(x);
     double cs = cos(x);
     double ea = -c->km * w * sn;
     double eb = c->km * w * cs;
-    double ha, hb;
-    if (g->interp) {
-        double a = QUARTER + cf * HALF;
-        double qa = g->ipk * cos(a);
-        double qb = g->ipk * sin(a);
-        ha = c->r * qa + g->lt * qa;
-        hb = c->r * qb + g->lt * qb;
-    } else {
-        ha = g->hold_a;
-        hb = g->hold_b;
-    }
+    double ha = hv.a, hb = hv.b;
     double va, vb;
     if (g->feed) {
         va = ha + ea - g->lt * ia;
@@ -207,8 +213,40 @@ static inline rk_state f_averaged(const rhs_constants *c, const bridge *g, doubl
     double load = load_of(c, w);
     double lead = g->cmd - cf;
     double dw = (te - c->b * w - c->dmp * (w - c->kf * lead) - load - g->t_load) * c->inv_j;
-    return (rk_state){w, dw, (va - c->r * ia - ea) * c->inv_l, (vb - c->r * ib - eb) * c->inv_l,
-                      va * ia + vb * ib, lead * c->inv_tf};
+    return (bridge_deriv){w,
+                          dw,
+                          (va - c->r * ia - ea) * c->inv_l,
+                          (vb - c->r * ib - eb) * c->inv_l,
+                          va * ia + vb * ib,
+                          lead * c->inv_tf,
+                          va,
+                          vb,
+                          c->r * (ia * ia + ib * ib) + (ea * ia + eb * ib)};
+}
+
+/* _averaged's stage: the right-hand side with the hold of the stage's command */
+static inline rk_state f_averaged(const rhs_constants *c, const bridge *g, double th, double w, double ia,
+                                  double ib, double cf) {
+    bridge_deriv d = bridge_f(c, g, th, w, ia, ib, cf, hold_of(c, g, cf));
+    return (rk_state){d.th, d.w, d.ia, d.ib, d.e_bridge, d.cf};
+}
+
+/* _bridge's setup */
+static bridge bridge_of(const pa_stepper *s, const rhs_constants *c) {
+    const pa_stepper_params *p = &s->p;
+    int64_t k = index_of(s, s->s.n);
+    double ra = s->ref_a[k], rb = s->ref_b[k];
+    bridge g;
+    g.vmax = p->supply_v;
+    g.feed = p->chopper != PA_CHOPPER_LR;
+    g.lt = g.feed ? p->inductance_h / p->current_tau_s : p->series_ohm;
+    g.hold_a = c->r * ra + g.lt * ra;
+    g.hold_b = c->r * rb + g.lt * rb;
+    g.interp = p->interpolate;
+    g.ipk = sqrt(2.0) * p->current_a;
+    g.t_load = s->load_torque_n_m;
+    g.cmd = (double)s->s.n / (double)p->microstepping;
+    return g;
 }
 
 /* StepperAxis._averaged: n RK4 steps of length h with the averaged chopper. */
@@ -216,18 +254,7 @@ static void averaged(pa_stepper *s, double h, int64_t n) {
     const pa_stepper_params *p = &s->p;
     pa_stepper_state *st = &s->s;
     rhs_constants c = constants(p);
-    int64_t k = index_of(s, st->n);
-    double ra = s->ref_a[k], rb = s->ref_b[k];
-    bridge g;
-    g.vmax = p->supply_v;
-    g.feed = p->chopper != PA_CHOPPER_LR;
-    g.lt = g.feed ? p->inductance_h / p->current_tau_s : p->series_ohm;
-    g.hold_a = c.r * ra + g.lt * ra;
-    g.hold_b = c.r * rb + g.lt * rb;
-    g.interp = p->interpolate;
-    g.ipk = sqrt(2.0) * p->current_a;
-    g.t_load = s->load_torque_n_m;
-    g.cmd = (double)st->n / (double)p->microstepping;
+    bridge g = bridge_of(s, &c);
     int energy = p->track_energy;
     double th = st->theta, w = st->omega, ia = st->i_a, ib = st->i_b, e_in = st->energy_in_j;
     double cf = st->cmd_f;
@@ -280,47 +307,6 @@ static int etd_coefficients(double a, double h, etd_coef *out) {
     return 1;
 }
 
-/* _exponential's f: _averaged's, with the bridge voltages out (the clamp's state) */
-typedef struct { double th, w, ia, ib, e, va, vb; } ex_deriv;
-
-typedef struct { double a, b; } hold_v;
-
-/* _exponential's hold: the bridge's (R + lt) i_ref, of the filtered command when interpolating */
-static inline hold_v hold_of(const rhs_constants *c, const bridge *g, double cf) {
-    if (!g->interp) return (hold_v){g->hold_a, g->hold_b};
-    double a = QUARTER + cf * HALF;
-    double qa = g->ipk * cos(a);
-    double qb = g->ipk * sin(a);
-    return (hold_v){c->r * qa + g->lt * qa, c->r * qb + g->lt * qb};
-}
-
-static inline ex_deriv f_exponential(const rhs_constants *c, const bridge *g, double th, double w, double ia,
-                                     double ib, double cf, hold_v hv) {
-    double x = c->nr * th;
-    double sn = sin(x);
-    double cs = cos(x);
-    double ea = -c->km * w * sn;
-    double eb = c->km * w * cs;
-    double ha = hv.a, hb = hv.b;
-    double va, vb;
-    if (g->feed) {
-        va = ha + ea - g->lt * ia;
-        vb = hb + eb - g->lt * ib;
-        if (va > g->vmax) va = g->vmax;
-        else if (va < -g->vmax) va = -g->vmax;
-        if (vb > g->vmax) vb = g->vmax;
-        else if (vb < -g->vmax) vb = -g->vmax;
-    } else {
-        va = ha - g->lt * ia;
-        vb = hb - g->lt * ib;
-    }
-    double te = c->km * (ib * cs - ia * sn) - c->td * 4.0 * sn * cs * (cs * cs - sn * sn);
-    double load = load_of(c, w);
-    double dw = (te - c->b * w - c->dmp * (w - c->kf * (g->cmd - cf)) - load - g->t_load) * c->inv_j;
-    return (ex_deriv){w, dw, (va - c->r * ia - ea) * c->inv_l, (vb - c->r * ib - eb) * c->inv_l,
-                      c->r * (ia * ia + ib * ib) + (ea * ia + eb * ib), va, vb};
-}
-
 /* stepper.py REST_* */
 #define REST_CHECK_STEPS 10
 #define REST_OMEGA_RAD_S 1e-4
@@ -334,18 +320,7 @@ static void exponential(pa_stepper *s, double h, int64_t n, int may_rest) {
     const pa_stepper_params *p = &s->p;
     pa_stepper_state *st = &s->s;
     rhs_constants c = constants(p);
-    int64_t k = index_of(s, st->n);
-    double ra = s->ref_a[k], rb = s->ref_b[k];
-    bridge g;
-    g.vmax = p->supply_v;
-    g.feed = p->chopper != PA_CHOPPER_LR;
-    g.lt = g.feed ? p->inductance_h / p->current_tau_s : p->series_ohm;
-    g.hold_a = c.r * ra + g.lt * ra;
-    g.hold_b = c.r * rb + g.lt * rb;
-    g.interp = p->interpolate;
-    g.ipk = sqrt(2.0) * p->current_a;
-    g.t_load = s->load_torque_n_m;
-    g.cmd = (double)st->n / (double)p->microstepping;
+    bridge g = bridge_of(s, &c);
     int energy = p->track_energy;
     double cmd = g.cmd;
     double a_free = (c.r + g.lt) * c.inv_l;
@@ -363,7 +338,7 @@ static void exponential(pa_stepper *s, double h, int64_t n, int may_rest) {
         if (pa_cancelled) break; /* a signal: Python raises once this returns */
         if (may_rest && j % REST_CHECK_STEPS == 0 && fabs(w) <= REST_OMEGA_RAD_S
                 && fabs(cmd - cf) <= REST_FILTER_FULL_STEPS) {
-            ex_deriv d0 = f_exponential(&c, &g, th, w, ia, ib, cf, h0);
+            bridge_deriv d0 = bridge_f(&c, &g, th, w, ia, ib, cf, h0);
             if (fabs(d0.w) <= REST_ALPHA_RAD_S2 && fabs(d0.ia) <= REST_DI_A_S && fabs(d0.ib) <= REST_DI_A_S) {
                 done = j;
                 break;
@@ -372,7 +347,7 @@ static void exponential(pa_stepper *s, double h, int64_t n, int may_rest) {
         double cf_half = cmd + (cf - cmd) * e_half;
         double cf_end = cmd + (cf - cmd) * e_full;
         hold_v h1 = hold_of(&c, &g, cf_half), h2v = hold_of(&c, &g, cf_end);
-        ex_deriv d1 = f_exponential(&c, &g, th, w, ia, ib, cf, h0);
+        bridge_deriv d1 = bridge_f(&c, &g, th, w, ia, ib, cf, h0);
         /* a phase whose bridge is at the supply's limit has no fast decay to take exactly */
         int fa = has_free && !(g.feed && (d1.va == g.vmax || d1.va == -g.vmax));
         int fb = has_free && !(g.feed && (d1.vb == g.vmax || d1.vb == -g.vmax));
@@ -380,14 +355,14 @@ static void exponential(pa_stepper *s, double h, int64_t n, int may_rest) {
         const etd_coef *ca = fa ? &free_c : &plain, *cb = fb ? &free_c : &plain;
         double na1 = d1.ia + ka * ia, nb1 = d1.ib + kb * ib;
         double ia2 = ca->e * ia + ca->q * na1, ib2 = cb->e * ib + cb->q * nb1;
-        ex_deriv d2 = f_exponential(&c, &g, th + h2 * d1.th, w + h2 * d1.w, ia2, ib2, cf_half, h1);
+        bridge_deriv d2 = bridge_f(&c, &g, th + h2 * d1.th, w + h2 * d1.w, ia2, ib2, cf_half, h1);
         double na2 = d2.ia + ka * ia2, nb2 = d2.ib + kb * ib2;
         double ia3 = ca->e * ia + ca->q * na2, ib3 = cb->e * ib + cb->q * nb2;
-        ex_deriv d3 = f_exponential(&c, &g, th + h2 * d2.th, w + h2 * d2.w, ia3, ib3, cf_half, h1);
+        bridge_deriv d3 = bridge_f(&c, &g, th + h2 * d2.th, w + h2 * d2.w, ia3, ib3, cf_half, h1);
         double na3 = d3.ia + ka * ia3, nb3 = d3.ib + kb * ib3;
         double ia4 = ca->e * ia2 + ca->q * (2.0 * na3 - na1);
         double ib4 = cb->e * ib2 + cb->q * (2.0 * nb3 - nb1);
-        ex_deriv d4 = f_exponential(&c, &g, th + h * d3.th, w + h * d3.w, ia4, ib4, cf_end, h2v);
+        bridge_deriv d4 = bridge_f(&c, &g, th + h * d3.th, w + h * d3.w, ia4, ib4, cf_end, h2v);
         double na4 = d4.ia + ka * ia4, nb4 = d4.ib + kb * ib4;
         th += h6 * (d1.th + 2.0 * (d2.th + d3.th) + d4.th);
         w += h6 * (d1.w + 2.0 * (d2.w + d3.w) + d4.w);
@@ -395,7 +370,7 @@ static void exponential(pa_stepper *s, double h, int64_t n, int may_rest) {
         double ib1 = cb->e2 * ib + cb->f1 * nb1 + cb->f2 * (nb2 + nb3) + cb->f3 * nb4;
         if (energy) /* the supply's work as the windings take it */
             e_in += half_l * ((ia1 * ia1 + ib1 * ib1) - (ia * ia + ib * ib))
-                    + h6 * (d1.e + 2.0 * (d2.e + d3.e) + d4.e);
+                    + h6 * (d1.e_windings + 2.0 * (d2.e_windings + d3.e_windings) + d4.e_windings);
         ia = ia1;
         ib = ib1;
         cf = cf_end;
