@@ -34,6 +34,9 @@ class PulseTrainLog:
     # (runner/csim BURST) of exactly these bursts: the path kernels read them
     # instead of packing the lists again.  None for a log that still grows.
     packed: bytes | None = field(default=None, compare=False, repr=False)
+    # What the metrics derive from a finished (packed) log, kept with it so
+    # that each stage of the metrics indexes it once (runner.sim.pulse_accounting).
+    derived: dict = field(default_factory=dict, compare=False, repr=False)
 
     def pulse_times(self):
         """All pulse times and their steps as two numpy arrays, in time order."""

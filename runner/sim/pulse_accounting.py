@@ -70,7 +70,16 @@ class AxisPulses:
 
     @classmethod
     def from_log(cls, log: PulseTrainLog, start_position: int) -> AxisPulses:
-        return cls(log.bursts, log.starts, start_position, log.packed)
+        """The index of ``log``; that of a finished log (one the C plant gave,
+        with its packed records) is built once and kept with the log, for the
+        move metrics, the blended totals and the motor metrics alike."""
+        if log.packed is None:  # a log that may still grow: indexed as it is now
+            return cls(log.bursts, log.starts, start_position)
+        key = ("AxisPulses", start_position)
+        index = log.derived.get(key)
+        if index is None:
+            index = log.derived[key] = cls(log.bursts, log.starts, start_position, log.packed)
+        return index
 
     @property
     def total(self) -> int:
