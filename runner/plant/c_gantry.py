@@ -247,7 +247,10 @@ class CGantry(Plant):
             at = lib.pa_gantry_at_steps(h, a, ctypes.byref(n))
             traces.append(
                 RotorTrace(
-                    *columns[a * len(ROTOR_COLUMNS) : (a + 1) * len(ROTOR_COLUMNS)],
+                    **{
+                        name: columns[a * len(ROTOR_COLUMNS) + k]
+                        for k, name in enumerate(ROTOR_COLUMNS)
+                    },
                     at_steps=_doubles(at, n.value),
                 )
             )

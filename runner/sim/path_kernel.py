@@ -34,10 +34,10 @@ def packed_bursts(axis) -> bytes:
         width = BURST.size // 8  # pa_burst: double, double, int64, int64
         out = bytearray(BURST.size * len(bursts))
         doubles, longs = memoryview(out).cast("d"), memoryview(out).cast("q")
-        for k, (view, code) in enumerate(
-            ((doubles, "d"), (doubles, "d"), (longs, "q"), (longs, "q"))
-        ):
-            view[k::width] = array(code, map(itemgetter(k), bursts))
+        doubles[0::width] = array("d", map(itemgetter(0), bursts))  # t_first
+        doubles[1::width] = array("d", map(itemgetter(1), bursts))  # period
+        longs[2::width] = array("q", map(itemgetter(2), bursts))  # n
+        longs[3::width] = array("q", map(itemgetter(3), bursts))  # step
         doubles.release()
         longs.release()
         packed = axis.scratch["pa_burst"] = bytes(out)
