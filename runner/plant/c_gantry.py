@@ -10,6 +10,7 @@ motors, :class:`runner.plant.dynamic.DynamicGantry`'s).
 from __future__ import annotations
 
 import ctypes
+import gc
 import weakref
 from array import array
 from operator import itemgetter
@@ -90,7 +91,16 @@ def _bursts(address: int | None, count: int) -> tuple[list[list], bytes]:
         return [], b""
     assert address is not None  # C gives an address with a count
     packed = ctypes.string_at(address, count * BURST.size)
-    return list(map(list, BURST.iter_unpack(packed))), packed
+    # lists of numbers make no reference cycles: the collector, which would
+    # run some hundred times while they are made and walk the whole heap at
+    # least once, is held off until they are
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return list(map(list, BURST.iter_unpack(packed))), packed
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class CGantry(Plant):
