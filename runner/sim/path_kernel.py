@@ -9,9 +9,8 @@ over the library :mod:`runner.csim` builds, or None where it cannot be built
 from __future__ import annotations
 
 import ctypes
-import struct
 from array import array
-from itertools import chain
+from operator import itemgetter
 
 from codegen.errors import PickarmError
 from runner.csim import BURST, DOUBLES, Polyline, Span, get_lib
@@ -19,19 +18,28 @@ from runner.csim import BURST, DOUBLES, Polyline, Span, get_lib
 
 def packed_bursts(axis) -> bytes:
     """The bursts of a :class:`runner.sim.pulse_accounting.AxisPulses` as an array of
-    pa_burst: the C gantry's own bytes, or built once per index and kept in its
-    scratch space.  One
-    struct.pack of the whole log is several times faster than filling an
-    array('d') from the bursts."""
+    pa_burst: the C gantry's own bytes (:class:`runner.csim.PackedBursts`), or
+    built once per index and kept in its scratch space.  Each field is
+    written as one strided column of the record array (a C loop each): a
+    single ``struct.pack`` of the whole log would compile a format of four
+    codes a burst, which the struct module then keeps in its cache (some
+    6 MB an axis for a full tray, for the rest of the process)."""
     packed = getattr(axis.bursts, "packed", None)  # runner.csim.PackedBursts: C's own bytes
     if packed is not None:
         return packed
     packed = axis.scratch.get("pa_burst")
     if packed is None:
         bursts = axis.bursts
-        packed = axis.scratch["pa_burst"] = struct.pack(
-            "=" + "ddqq" * len(bursts), *chain.from_iterable(bursts)
-        )
+        width = BURST.size // 8  # pa_burst: double, double, int64, int64
+        out = bytearray(BURST.size * len(bursts))
+        doubles, longs = memoryview(out).cast("d"), memoryview(out).cast("q")
+        doubles[0::width] = array("d", map(itemgetter(0), bursts))  # t_first
+        doubles[1::width] = array("d", map(itemgetter(1), bursts))  # period
+        longs[2::width] = array("q", map(itemgetter(2), bursts))  # n
+        longs[3::width] = array("q", map(itemgetter(3), bursts))  # step
+        doubles.release()
+        longs.release()
+        packed = axis.scratch["pa_burst"] = bytes(out)
     return packed
 
 

@@ -68,7 +68,17 @@ class AxisPulses:
 
     @classmethod
     def from_log(cls, log: PulseTrainLog, start_position: int) -> AxisPulses:
-        return cls(log.bursts, log.starts, start_position)
+        """The index of ``log``; that of a finished log (the C plant's, its
+        bursts C's packed records, :class:`runner.csim.PackedBursts`) is built
+        once and kept with the log, for the move metrics, the blended totals
+        and the motor metrics alike."""
+        if getattr(log.bursts, "packed", None) is None:  # a list that may still grow
+            return cls(log.bursts, log.starts, start_position)
+        key = ("AxisPulses", start_position)
+        index = log.derived.get(key)
+        if index is None:
+            index = log.derived[key] = cls(log.bursts, log.starts, start_position)
+        return index
 
     @property
     def total(self) -> int:
