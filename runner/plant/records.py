@@ -30,6 +30,15 @@ class PulseTrainLog:
     bursts: list[list] = field(default_factory=list)
     starts: list[float] = field(default_factory=list)  # times the axis left standstill
     switches: list[float] = field(default_factory=list)  # times a queued segment was taken
+    # What the metrics derive from a finished log (the C plant's, its bursts
+    # C's packed records, runner.csim.PackedBursts), kept with it so that each
+    # stage of the metrics indexes it once (runner.sim.pulse_accounting).
+    derived: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __getstate__(self) -> dict:
+        # what was derived is a cache (its columns are views of C's bytes, which
+        # do not pickle): a pickled or copied log derives it again
+        return {**self.__dict__, "derived": {}}
 
     def pulse_times(self):
         """All pulse times and their steps as two numpy arrays, in time order."""

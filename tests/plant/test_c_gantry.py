@@ -6,6 +6,9 @@ C compiler, not matiec."""
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -220,3 +223,34 @@ def test_the_earliest_of_several_estops_is_logged_by_both_twins(params):
     faults = (EStop(1e-3), EStop(1e-9))  # both pressed by the first check, at 1 ms
     py, c = run_both(params, faults, [IDLE] * 4, 0.001)
     assert py.state().log.fault_times == c.state().log.fault_times == {"estop": 1e-9}
+
+
+def test_the_c_log_carries_its_bursts_packed_as_the_kernels_pack_them(csim_lib):
+    """CGantry's pulse logs are C's pa_burst records (runner.csim.PackedBursts);
+    the path kernels take those bytes instead of packing the bursts, so they
+    must be the lists' own packing (by strided columns), byte for byte, and a
+    finished log is indexed once (a Python log, a list that may grow, is not)."""
+    from runner.sim.path_kernel import packed_bursts
+    from runner.sim.pulse_accounting import AxisPulses
+
+    params = GantryParams.from_config(load_config(None))
+    c = c_gantry.CGantry(params)
+    out = {**IDLE, "XEnable": True, "XFreq": 900.0, "XDir": True, "XPreset": 40}
+    out |= {"YEnable": True, "YFreq": 333.3, "YDir": False, "YPreset": 7}
+    for k in range(80):
+        c.apply(out, k * 1e-3, 1e-3)
+    state = c.state()
+    for log in (state.x.log, state.y.log):
+        assert log is not None
+        packed = getattr(log.bursts, "packed", None)
+        assert len(log.bursts) and packed
+        index = AxisPulses.from_log(log, 0)
+        assert AxisPulses.from_log(log, 0) is index
+        repacked = AxisPulses(list(log.bursts), log.starts, 0)  # lists: packed here
+        assert packed_bursts(index) is packed
+        assert packed_bursts(repacked) == packed_bursts(index)
+        again = pickle.loads(pickle.dumps(log))  # the plant server pickles states
+        assert again == log and not again.derived and copy.deepcopy(log) == log
+    py_log = Gantry(params).state().x.log
+    assert py_log is not None and isinstance(py_log.bursts, list)
+    assert AxisPulses.from_log(py_log, 0) is not AxisPulses.from_log(py_log, 0)
