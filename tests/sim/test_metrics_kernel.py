@@ -324,7 +324,7 @@ class AxisPlayer:
 
 def _packed_log(log: PulseTrainLog) -> PulseTrainLog:
     packed = PackedBursts(b"".join(BURST.pack(*b) for b in log.bursts))
-    return PulseTrainLog(packed, list(log.starts), list(log.switches))
+    return PulseTrainLog(packed, list(log.starts), list(log.switches))  # type: ignore[arg-type]
 
 
 def synthetic_run(seed: int):

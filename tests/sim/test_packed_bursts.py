@@ -29,7 +29,7 @@ def packed(bursts: list[list]) -> PackedBursts:
 
 
 def packed_log(log: PulseTrainLog) -> PulseTrainLog:
-    return PulseTrainLog(packed(log.bursts), list(log.starts), list(log.switches))
+    return PulseTrainLog(packed(log.bursts), list(log.starts), list(log.switches))  # type: ignore[arg-type]  # as the C gantry gives it
 
 
 # tests/sim/test_metrics_kernel.py runs its synthetic runs' metrics on packed logs too
