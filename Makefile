@@ -8,9 +8,14 @@ STAMP  := $(VENV)/.installed
 # and the extras of the tests, `pickarm sweep`, `pickarm motor fit` and `plant serve --opcua` (pyproject.toml)
 TEST_STAMP := $(VENV)/.installed-test
 PIP    := $(BIN)/pip install --quiet --no-compile --disable-pip-version-check -c constraints.txt
-EDITABLE := --config-settings editable_mode=compat -e
-# what `pickarm prepare` imports: blark and its kin for the parse, numpy for the engine's values
-PREPARE_DEPS := blark lark lxml packaging numpy tqdm
+# --no-build-isolation: pip would otherwise make a throwaway environment and install
+# setuptools into it for every editable install (some 6 of the 8 s that install took
+# here); the venv's own setuptools, pinned to pyproject.toml's build requirement
+# (constraints.txt), builds pickarm instead
+EDITABLE := --no-build-isolation --config-settings editable_mode=compat -e
+# what `pickarm prepare` imports: blark and its kin for the parse, numpy for the engine's
+# values; and the build backend of the editable install
+PREPARE_DEPS := blark lark lxml packaging numpy tqdm setuptools
 
 .PHONY: run test test-fast lint reproduce figures st xml bench reliability clean venv
 
@@ -59,7 +64,7 @@ test-fast: $(TEST_STAMP)
 ## Lint, format and types (the lint extra is installed into the venv when missing): codegen/
 ## and runner/ fully type-checked (pyproject.toml), the tests' annotated functions more loosely.
 lint: $(TEST_STAMP)
-	@$(BIN)/python -c "import ruff, mypy" 2>/dev/null || $(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt --config-settings editable_mode=compat -e '.[test,sweep,fit,opcua,lint]'
+	@$(BIN)/python -c "import ruff, mypy" 2>/dev/null || $(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt $(EDITABLE) '.[test,sweep,fit,opcua,lint]'
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
@@ -78,7 +83,7 @@ xml: $(STAMP)
 	$(BIN)/pickarm xml --out build/pickarm.xml
 
 bench: $(TEST_STAMP)
-	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt --config-settings editable_mode=compat -e '.[test,sweep,fit,opcua,bench]'
+	$(BIN)/pip install --quiet --disable-pip-version-check -c constraints.txt $(EDITABLE) '.[test,sweep,fit,opcua,bench]'
 	$(BIN)/python bench/run.py
 
 ## docs/reliability.md: hostile inputs, injected faults and damaged caches, and how each ended.

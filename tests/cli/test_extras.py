@@ -40,3 +40,17 @@ def test_the_extras_table_names_what_pyproject_pins():
     for extra, modules in command.EXTRAS.items():
         pinned = {spec.split("==")[0].lower() for spec in extras[extra]}
         assert pinned == set(modules), extra
+
+
+def test_the_venv_builds_pickarm_with_the_backend_pyproject_requires():
+    # make installs with --no-build-isolation: the venv's setuptools, pinned in
+    # constraints.txt, is the build backend, so it must be pyproject.toml's own
+    requires = tomllib.loads((REPO / "pyproject.toml").read_text())["build-system"]["requires"]
+    pins = {
+        line.split("==")[0].lower(): line.strip()
+        for line in (REPO / "constraints.txt").read_text().splitlines()
+        if "==" in line and not line.startswith("#")
+    }
+    for spec in requires:
+        assert pins.get(spec.split("==")[0].lower()) == spec
+    assert "--no-build-isolation" in (REPO / "Makefile").read_text()
