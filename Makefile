@@ -14,8 +14,9 @@ PIP    := $(BIN)/pip install --quiet --no-compile --disable-pip-version-check -c
 # (constraints.txt), builds pickarm instead
 EDITABLE := --no-build-isolation --config-settings editable_mode=compat -e
 # what `pickarm prepare` imports: blark and its kin for the parse, numpy for the engine's
-# values; and the build backend of the editable install
-PREPARE_DEPS := blark lark lxml packaging numpy tqdm setuptools
+# values; and the build backend of the editable install (setuptools 69 builds wheels
+# with the wheel package's bdist_wheel)
+PREPARE_DEPS := blark lark lxml packaging numpy tqdm setuptools wheel
 
 .PHONY: run test test-fast lint reproduce figures st xml bench reliability clean venv
 

@@ -53,4 +53,5 @@ def test_the_venv_builds_pickarm_with_the_backend_pyproject_requires():
     }
     for spec in requires:
         assert pins.get(spec.split("==")[0].lower()) == spec
+    assert "wheel" in pins  # setuptools 69's bdist_wheel comes from the wheel package
     assert "--no-build-isolation" in (REPO / "Makefile").read_text()
