@@ -100,6 +100,7 @@ class ModbusPlant(Plant):
         self._lost_at: float | None = None
         self._lost_why: str | None = None
         self._wall0: float | None = None
+        self._linked = False  # a record has been answered
         self._next_poll = 0.0
         self._record_mtime = self._mtime(spec.record)
         self._state: Any = None
@@ -146,6 +147,15 @@ class ModbusPlant(Plant):
                 self._lost_at, self._lost_why = t_s, str(exc)
                 self.close()
             else:
+                if not self._linked and self.pace == "wall":
+                    # the PLC's clock starts when the first record is answered,
+                    # as the plant's starts when it takes it: a slow first
+                    # exchange (cold paths at both ends) would otherwise leave
+                    # the PLC that far behind the wall as its first move
+                    # begins, and the catch-up counted into that move's
+                    # section clock (16#0204, docs/benchmarks.md)
+                    self._wall0 = time.perf_counter() - (t_s + dt_s)
+                self._linked = True
                 self._observe(registers, t_s, dt_s)
                 self._clock[0].append(t_s)
                 self._clock[1].append(self._status["PlantScans"] * self.dt)

@@ -2,9 +2,14 @@
 the plant server, every move's duration within one poll period of its plan,
 also when the plant's process stalls.
 
-The plant server runs in a thread of this process (its own event loop), so
-that the test can stall it: a plant descheduled for 60 ms in the dwell
-before a lift, as a loaded machine does to it.  Its clock then lags the
+The plant server runs in a process of its own (forked, so that the test's
+stalling service goes with it), as ``pickarm plant serve`` does in a
+deployment, and the test stalls it: a plant descheduled for 60 ms in the
+dwell before a lift, as a loaded machine does to it.  In a thread of the
+test's process it shared the PLC's GIL: on a loaded machine the PLC's
+catch-up scans and the plant's catch-up intervals then took the GIL from
+each other, and a run could latch ``16#0204`` in the first descent with no
+stall at all (docs/benchmarks.md).  Its clock then lags the
 PLC's; before the moves' windows were put on the plant's clock
 (:func:`runner.sim.run.on_plant_clock`) such a stall moved the
 lift's first pulses out of its window (a move measured a stall's length off plan,
@@ -26,10 +31,13 @@ of ms) would fail this test, and a run that did would say so in its moves.
 from __future__ import annotations
 
 import asyncio
+import multiprocessing
+import os
 import pickle
-import queue
+import signal
 import threading
 import time
+from dataclasses import dataclass
 
 import pytest
 
@@ -63,7 +71,20 @@ class _StallingService(PlantService):
         super().tick(now)
 
 
-def _serve(service, record_path, ready: queue.Queue, stop: threading.Event) -> None:
+@dataclass(frozen=True)
+class _Served:
+    """What the plant's process saw, sent back when it ends."""
+
+    watchdog_trips: int
+    unnumbered_rises: int
+    y_switches: int  # switches Y's pulse module went on through by itself
+    stall_at_s: float | None  # None: the stall happened (or none was asked for)
+    stalled_in_ramp: bool
+
+
+def _serve(service, record_path, ready, stop, done) -> None:
+    """The plant server's process: serve until ``stop``, then put what it saw
+    on ``done``."""
     from runner.io.serve import _wall
     from runner.io.server import PlantServer
 
@@ -85,6 +106,16 @@ def _serve(service, record_path, ready: queue.Queue, stop: threading.Event) -> N
             await server.shutdown()
 
     asyncio.run(main())
+    s = service.stats
+    done.put(
+        _Served(
+            s.watchdog_trips,
+            s.unnumbered_rises,
+            service.ramps["Y"].switches,
+            service.stall_at_s,
+            service.stalled_in_ramp,
+        )
+    )
 
 
 #: method -> (moves, the plant's time of a stall in the dwell before a move:
@@ -113,10 +144,11 @@ def _wall_run(
         in_ramp=in_ramp,
     )
     record = tmp_path / "plant.record"
-    ready: queue.Queue = queue.Queue()
-    stop = threading.Event()
-    server = threading.Thread(target=_serve, args=(service, record, ready, stop), daemon=True)
+    fork = multiprocessing.get_context("fork")
+    ready, done, stop = fork.Queue(), fork.Queue(), fork.Event()
+    server = fork.Process(target=_serve, args=(service, record, ready, stop, done), daemon=True)
     server.start()
+    served = None
     try:
         port = ready.get(timeout=30)
         spec = parse_io(f"modbus://127.0.0.1:{port}", "wall", poll_s=POLL_S, record=str(record))
@@ -124,11 +156,16 @@ def _wall_run(
             config,
             SimOptions(rows=2, backend="matiec", io=spec, build_dir=tmp_path / "build"),
         )
+        stop.set()
+        served = done.get(timeout=30)
     finally:
         stop.set()
         server.join(timeout=30)
-    assert not server.is_alive()
-    return result, service
+        if server.is_alive():  # never left behind, by its pid
+            os.kill(server.pid, signal.SIGKILL)
+            server.join()
+    assert served is not None and server.exitcode == 0
+    return result, served
 
 
 def _assert_on_plan(result, service, method):
@@ -138,7 +175,7 @@ def _assert_on_plan(result, service, method):
     )
     why += f"; faults {result.plc_faults}, io {result.io}"
     assert result.record.stop_reason == "done" and not result.faulted, why
-    assert service.stats.watchdog_trips == 0 and service.stats.unnumbered_rises == 0, why
+    assert service.watchdog_trips == 0 and service.unnumbered_rises == 0, why
     assert len(result.moves) == JOBS[method][0] and all(m.complete for m in result.moves), why
     for m in result.moves:
         assert abs(m.duration_error_s) <= POLL_S, why
@@ -153,7 +190,7 @@ def test_wall_pace_moves_keep_their_planned_durations(matiec, tmp_path, method):
     _assert_on_plan(result, service, method)
     assert result.io["pace"] == "wall" and result.io["round_trips"] > 1000
     if method == "auto":  # the ramps were the plant's pulse module's
-        assert service.ramps["Y"].switches > 0
+        assert service.y_switches > 0
 
 
 @pytest.mark.parametrize("method", list(JOBS))
@@ -178,7 +215,8 @@ def test_a_plant_stalled_mid_ramp_plays_the_ramp_on_its_own_clock(matiec, tmp_pa
 
 
 @pytest.fixture(autouse=True)
-def _no_thread_left():
+def _nothing_left():
     before = set(threading.enumerate())
     yield
     assert set(threading.enumerate()) - before == set()
+    assert multiprocessing.active_children() == []
