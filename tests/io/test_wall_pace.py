@@ -161,7 +161,7 @@ def _wall_run(
     finally:
         stop.set()
         server.join(timeout=30)
-        if server.is_alive():  # never left behind, by its pid
+        if server.is_alive() and server.pid is not None:  # never left behind, by its pid
             os.kill(server.pid, signal.SIGKILL)
             server.join()
     assert served is not None and server.exitcode == 0
