@@ -17,6 +17,7 @@ against the simulated path) into ``build/figures``.
 from __future__ import annotations
 
 import argparse
+import json
 import random
 import sys
 from pathlib import Path
@@ -315,7 +316,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     # start-up: the simulation loads after the command line is read (--help, a usage error)
     from codegen.channels import check_config, check_rows
     from runner.cli.plan import warn
-    from runner.sim.report import faulted, format_result, json_text, result_json
+    from runner.sim.report import faulted, format_result, result_json
     from runner.sim.run import simulate
     from runner.sim.sim_plan import checked_sim_plan
 
@@ -338,7 +339,7 @@ def _run_simulate(args: argparse.Namespace) -> int:
     result = simulate(config, _options(args, sim_plan, trace), sim_plan=sim_plan)
     say_notes(changes)
     if args.json:
-        sys.stdout.write(json_text(result_json(result)) + "\n")
+        sys.stdout.write(json.dumps(result_json(result), indent=2, allow_nan=False) + "\n")
     else:
         sys.stdout.write(format_result(result))
     return 1 if faulted(result) else 0

@@ -12,10 +12,8 @@ commission`` print these.
 
 from __future__ import annotations
 
-import math
 import os
 import time
-from json.encoder import encode_basestring_ascii as _quoted
 
 #: When this module was imported: the fallback start of the process.
 _IMPORTED = time.monotonic()
@@ -36,80 +34,6 @@ def process_elapsed_s() -> float:
 
 
 MM = 1000.0
-
-
-def json_text(obj) -> str:
-    """``json.dumps(obj, indent=2, allow_nan=False)``, the same text, written
-    without the standard library's pure-Python encoder (which an indent
-    selects): a full tray's report is ~5000 values, some milliseconds of its
-    process.  Strings go through json's own C escaping; numbers are their
-    ``repr`` as json writes them; a non-finite float raises ValueError and
-    anything JSON has no form for TypeError, as ``json.dumps`` would."""
-    out: list[str] = []
-    _emit(obj, out, "\n")
-    return "".join(out)
-
-
-def _emit(o, out: list[str], newline: str) -> None:
-    if isinstance(o, str):
-        out.append(_quoted(o))
-    elif o is None:
-        out.append("null")
-    elif o is True:
-        out.append("true")
-    elif o is False:
-        out.append("false")
-    elif isinstance(o, int):
-        out.append(int.__repr__(o))
-    elif isinstance(o, float):
-        out.append(_float(o))
-    elif isinstance(o, dict):
-        if not o:
-            out.append("{}")
-            return
-        inner = newline + "  "
-        out.append("{")
-        separator = inner
-        for key, value in o.items():
-            out.append(separator)
-            out.append(_key(key))
-            out.append(": ")
-            _emit(value, out, inner)
-            separator = "," + inner
-        out.append(newline + "}")
-    elif isinstance(o, (list, tuple)):
-        if not o:
-            out.append("[]")
-            return
-        inner = newline + "  "
-        out.append("[")
-        separator = inner
-        for value in o:
-            out.append(separator)
-            _emit(value, out, inner)
-            separator = "," + inner
-        out.append(newline + "]")
-    else:
-        raise TypeError(f"Object of type {type(o).__name__} is not JSON serializable")
-
-
-def _float(o: float) -> str:
-    if o != o or o in (math.inf, -math.inf):
-        raise ValueError("Out of range float values are not JSON compliant: " + repr(o))
-    return float.__repr__(o)
-
-
-def _key(key) -> str:
-    """A dictionary key as json writes it: a string, or a scalar in its JSON form."""
-    if isinstance(key, str):
-        return _quoted(key)
-    if isinstance(key, float):
-        return _quoted(_float(key))
-    if key is True or key is False or key is None:
-        return _quoted({True: "true", False: "false", None: "null"}[key])
-    if isinstance(key, int):
-        return _quoted(int.__repr__(key))
-    raise TypeError(f"keys must be str, int, float, bool or None, not {type(key).__name__}")
 
 
 def faulted(result) -> bool:
