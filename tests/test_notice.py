@@ -210,8 +210,11 @@ def test_prepare_fills_the_parse_cache_and_then_only_checks_it(warm_pou_entries,
     assert out.startswith(
         f"parse cache: {files} files, 0 already parsed, {files} parsed now ({xdg}/pickarm/blark)\n"
     )
-    plans = f"plan: the shipped configuration checked ({xdg}/pickarm/plans)\n"
-    # built and planned for the first run
+    plans = (
+        f"plan: the shipped configuration checked ({xdg}/pickarm/plans)\n"
+        f"engine: the shipped configuration's program ready ({xdg}/pickarm/engine)\n"
+    )
+    # built, planned and compiled for the first run
     assert out.endswith(f"C library: ready ({xdg}/pickarm/csim)\n{plans}")
     assert START.match(err.splitlines()[0]) and DONE.match(err.splitlines()[1])
     verdict = sim_plan.cache_dir() / f"{sim_plan.gate_key(load_config(None))}.gate.json"
@@ -223,6 +226,12 @@ def test_prepare_fills_the_parse_cache_and_then_only_checks_it(warm_pou_entries,
         f"C library: ready ({xdg}/pickarm/csim)\n{plans}"
     )
     assert err == ""
+    # the first default simulation on the engine finds its compiled module there
+    modules = sorted((xdg / "pickarm" / "engine").iterdir())
+    assert len(modules) == 1
+    assert main(["simulate", "--backend", "engine", "--json"]) == 0
+    capsys.readouterr()
+    assert sorted((xdg / "pickarm" / "engine").iterdir()) == modules
 
 
 def test_a_delayed_step_that_ends_first_says_nothing(tmp_path):

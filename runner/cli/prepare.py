@@ -1,5 +1,6 @@
 """``pickarm prepare``: parse the PLC program for the embedded engine, build
-the C plant and scan loop, and plan and motor-check the shipped configuration, now.
+the C plant and scan loop, plan and motor-check the shipped configuration, and
+compile the engine's program for it, now.
 
 blark needs seconds to parse ``plc/`` (``docs/benchmarks.md``); a run of the
 embedded engine pays that once per program text and reuses the parse cache
@@ -8,8 +9,11 @@ already expects to wait, so the first ``pickarm simulate`` starts at once; it
 builds runner/csim's library as well (gcc, a second or more), which every
 simulation loads, and keeps the motor check's verdict on the shipped
 configuration (codegen/motor's C twin and its replays, seconds cold), which
-the first ``pickarm simulate`` and ``pickarm run`` then read.
-On a warm cache it only checks the entries and says so.
+the first ``pickarm simulate`` and ``pickarm run`` then read, and compiles the
+shipped configuration's program for the engine into the module cache (a
+second of CPU, every FB written out in its caller's), with the tables at the
+path a default ``pickarm simulate`` writes them, since the paths are part of
+the module's key.  On a warm cache it only checks the entries and says so.
 """
 
 from __future__ import annotations
@@ -64,23 +68,45 @@ def _run(args: argparse.Namespace) -> int:
         f"{len(results) - hits} parsed now ({shown_path(parse.cache_dir())})\n"
     )
     sys.stdout.write(_c_library_line())
-    sys.stdout.write(_default_plan_line())
+    plan_line, planned = _default_plan()
+    sys.stdout.write(plan_line)
+    if planned is not None:
+        sys.stdout.write(_engine_module_line(planned, Path(args.plc) if args.plc else PLC_DIR))
     return 0
 
 
-def _default_plan_line() -> str:
+def _default_plan():
     """Plan the shipped configuration and run its motor check now (numpy, the
     stepper model's C twin built with gcc and its replays: seconds, once), as
-    the first simulation would; one line saying where the verdict is kept."""
+    the first simulation would: one line saying where the verdict is kept,
+    and the SimPlan (None when it was not made)."""
     # start-up: the configuration and the plan cache only for this command
     from codegen.config import load_config
     from runner.sim import sim_plan
 
     try:
-        sim_plan.checked_sim_plan(load_config(None))
+        _, planned, _, _ = sim_plan.checked_sim_plan(load_config(None))
     except PickarmError as exc:
-        return f"plan: not made ({exc}); the first run plans\n"
-    return f"plan: the shipped configuration checked ({shown_path(sim_plan.cache_dir())})\n"
+        return f"plan: not made ({exc}); the first run plans\n", None
+    line = f"plan: the shipped configuration checked ({shown_path(sim_plan.cache_dir())})\n"
+    return line, planned
+
+
+def _engine_module_line(planned, plc_dir: Path) -> str:
+    """Compile the engine's program for ``planned`` into the module cache,
+    its tables written where a default ``pickarm simulate`` writes them; one
+    line saying where the module is kept, or why it was not compiled."""
+    # start-up: the engine's compiler only for this command
+    from runner.backends.engine import module_cache
+    from runner.backends.engine.backend import compiled_module
+    from runner.sim.run import SimOptions, prepare_program
+
+    try:
+        compiled_module(prepare_program(planned, plc_dir, SimOptions().build_dir))
+    except (PickarmError, OSError) as exc:
+        return f"engine: the program not compiled ({exc}); the first engine run compiles it\n"
+    where = shown_path(module_cache.cache_dir())
+    return f"engine: the shipped configuration's program ready ({where})\n"
 
 
 def _c_library_line() -> str:
@@ -98,12 +124,13 @@ def _c_library_line() -> str:
 
 PREPARE = Command(
     "prepare",
-    "parse the PLC program for the engine, build the C plant, plan the shipped configuration (make venv runs it)",
+    "parse the PLC program for the engine, build the C plant, plan the shipped configuration and compile its program (make venv runs it)",
     "Parse the hand-written ST of the PLC program with blark and store the "
     "result in the parse cache, so that the first run of the embedded engine "
     "does not wait for it, build the C plant and scan loop (runner/csim), and "
-    "plan and motor-check the shipped configuration into the plan cache; "
-    "warm caches are only checked.",
+    "plan and motor-check the shipped configuration into the plan cache and "
+    "compile its program for the engine into the module cache; warm caches "
+    "are only checked.",
     _arguments,
     _run,
 )
