@@ -402,7 +402,13 @@ def _run_run(args: argparse.Namespace) -> int:
     result = simulate(
         config,
         SimOptions(
-            backend=args.backend, trace=trace, progress=True, build_dir=out / "sim", can=can
+            backend=args.backend,
+            trace=trace,
+            progress=True,
+            # resolved: the engine's compiled module is keyed by its sources' paths,
+            # and `pickarm prepare` compiled the shipped one at the resolved build/sim
+            build_dir=(out / "sim").resolve(),
+            can=can,
         ),
         sim_plan=SimPlan.from_plan(planned),
     )
