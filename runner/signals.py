@@ -41,11 +41,6 @@ REGISTERS = (
 )
 
 
-def axis_registers(axis: str) -> tuple[Sig, ...]:
-    """The register signals of ``axis`` ("x" or "y"): ``XEnable``, ``XFreq``, ..."""
-    return tuple(Sig(axis.upper() + r.name, r.iec_type) for r in REGISTERS)
-
-
 #: One axis's sections as planned (PA_PTO_REGS's ramp members): what a pulse
 #: module that ramps by itself needs, the network plant's at wall pace
 #: (runner.io.ramp).  The in-process pulse output plays ``Freq`` and takes
@@ -61,19 +56,21 @@ RAMP_REGISTERS = (
 )
 
 
-def axis_ramp(axis: str) -> tuple[Sig, ...]:
-    """The ramp signals of ``axis`` ("x" or "y"): ``XFromHz``, ``XToHz``, ..."""
-    return tuple(Sig(axis.upper() + r.name, r.iec_type) for r in RAMP_REGISTERS)
+def axis_signals(axis: str, members: tuple[Sig, ...]) -> tuple[Sig, ...]:
+    """The signals of ``axis`` ("x" or "y") for one axis's ``members``
+    (:data:`REGISTERS` or :data:`RAMP_REGISTERS`), in their order: each name
+    with the axis letter before it (``XEnable``, ``XFromHz``, ...)."""
+    return tuple(Sig(axis.upper() + m.name, m.iec_type) for m in members)
 
 
 #: Both axes' ramp signals, which the network master carries in its records.
-RAMP_OUTPUTS = axis_ramp("x") + axis_ramp("y")
+RAMP_OUTPUTS = axis_signals("x", RAMP_REGISTERS) + axis_signals("y", RAMP_REGISTERS)
 
 #: The PLC outputs that drive the plant besides the axes: the gripper (TRUE =
 #: closed) and the tray drive, in the order Gantry.apply takes them.
 PLANT_AUX_OUTPUTS = (Sig("Gripper", "BOOL"), Sig("TrayAdvance", "BOOL"))
 #: Every PLC output that drives the plant.
-PLANT_OUTPUTS = axis_registers("x") + axis_registers("y") + PLANT_AUX_OUTPUTS
+PLANT_OUTPUTS = axis_signals("x", REGISTERS) + axis_signals("y", REGISTERS) + PLANT_AUX_OUTPUTS
 
 #: The PLC inputs the plant provides, in the order the plant returns them:
 #: the safety chain, the tray, the pulse outputs' feedback and the encoders

@@ -42,10 +42,17 @@ from runner.plant.records import (
     PulseTrainLog,
     RotorTrace,
 )
-from runner.signals import AXES, PLANT_AUX_OUTPUTS, PLANT_INPUTS, axis_registers, names
+from runner.signals import (
+    AXES,
+    PLANT_AUX_OUTPUTS,
+    PLANT_INPUTS,
+    REGISTERS,
+    axis_signals,
+    names,
+)
 
-_X_REGISTERS = itemgetter(*names(axis_registers("x")))
-_Y_REGISTERS = itemgetter(*names(axis_registers("y")))
+_X_REGISTERS = itemgetter(*names(axis_signals("x", REGISTERS)))
+_Y_REGISTERS = itemgetter(*names(axis_signals("y", REGISTERS)))
 _AUX = itemgetter(*names(PLANT_AUX_OUTPUTS))
 _INPUT_NAMES = names(PLANT_INPUTS)
 

@@ -39,13 +39,13 @@ from runner.plant.faults import (
 )
 from runner.plant.pto import PulseOutput
 from runner.plant.records import GantryLog, GantryParams, GantryState
-from runner.signals import PLANT_AUX_OUTPUTS, axis_registers, names
+from runner.signals import PLANT_AUX_OUTPUTS, REGISTERS, axis_signals, names
 
 if TYPE_CHECKING:  # typing only: the kinematic gantry needs no motor model
     from codegen.motor.stepper import AxisParams
 
-_X_REGISTERS = itemgetter(*names(axis_registers("x")))
-_Y_REGISTERS = itemgetter(*names(axis_registers("y")))
+_X_REGISTERS = itemgetter(*names(axis_signals("x", REGISTERS)))
+_Y_REGISTERS = itemgetter(*names(axis_signals("y", REGISTERS)))
 _AUX = itemgetter(*names(PLANT_AUX_OUTPUTS))
 
 

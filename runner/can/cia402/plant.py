@@ -41,9 +41,9 @@ from runner.can.cia402.network import DriveBus
 from runner.can.interfaces import BusSpec
 from runner.plant.base import Plant, Value
 from runner.plant.pto import UDINT_MOD, PulseOutput
-from runner.signals import AXES, axis_registers, names
+from runner.signals import AXES, REGISTERS, axis_signals, names
 
-_REGISTERS = {axis: names(axis_registers(axis)) for axis in AXES}
+_REGISTERS = {axis: names(axis_signals(axis, REGISTERS)) for axis in AXES}
 
 
 def check_sync_period(sync_s: float, tables, dt: float) -> None:
