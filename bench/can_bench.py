@@ -21,11 +21,9 @@ Results go into docs/benchmarks.md between ``<!-- can-bench:start -->`` and
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -33,7 +31,14 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import (  # noqa: E402
+    bench_main,
+    cpu_model,
+    pickarm_command,
+    process_env,
+    run_process,
+    timed_runs,
+)
 
 START = "<!-- can-bench:start -->"
 END = "<!-- can-bench:end -->"
@@ -56,12 +61,6 @@ CASES = (
 )
 
 
-def env() -> dict[str, str]:
-    e = dict(os.environ)
-    e.pop("PYTHONDONTWRITEBYTECODE", None)
-    return e
-
-
 def run_case(args: list[str], rows: int, tmp: str) -> tuple[list[float], dict]:
     cmd = (
         pickarm_command()
@@ -77,15 +76,8 @@ def run_case(args: list[str], rows: int, tmp: str) -> tuple[list[float], dict]:
         ]
         + [a.format(tmp=tmp) for a in args]
     )
-    subprocess.run(cmd, capture_output=True, timeout=1800, env=env())  # warm-up
-    walls, last = [], {}
-    for _ in range(RUNS):
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, env=env())
-        if proc.returncode != 0:
-            raise SystemExit(f"can_bench: {' '.join(cmd)} failed: {proc.stderr.strip()}")
-        last = json.loads(proc.stdout)
-        walls.append(last["process_wall_s"])
-    return walls, last
+    runs = [r.json() for r in timed_runs(cmd, RUNS, env=process_env())]
+    return [r["process_wall_s"] for r in runs], runs[-1]
 
 
 def imports_without_can(tmp: str) -> list[str]:
@@ -97,15 +89,10 @@ def imports_without_can(tmp: str) -> list[str]:
         f"'--rows', '1', '--json', '--build', '{tmp}/build'])\n"
         "print(' '.join(m for m in ('can', 'cantools', 'canopen') if m in sys.modules))\n"
     )
-    proc = subprocess.run(
-        [sys.executable, "-c", code],
-        capture_output=True,
-        text=True,
-        timeout=600,
-        env=env(),
-        cwd=REPO,
+    done = run_process(
+        [sys.executable, "-c", code], env=process_env(), cwd=REPO, timeout=600, ok=None
     )
-    return proc.stdout.split()
+    return done.stdout.split()
 
 
 def run() -> str:
@@ -166,10 +153,7 @@ def run() -> str:
 
 
 def main() -> int:
-    section = run()
-    sys.stdout.write(section)
-    write_section(section, START, END)
-    return 0
+    return bench_main(__doc__, START, END, lambda args: run())
 
 
 if __name__ == "__main__":

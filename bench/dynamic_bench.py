@@ -23,11 +23,9 @@ and ``<!-- dynamic-bench:end -->``.
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -36,7 +34,13 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import (  # noqa: E402
+    bench_main,
+    cpu_model,
+    pickarm_command,
+    process_env,
+    timed_runs,
+)
 
 START = "<!-- dynamic-bench:start -->"
 END = "<!-- dynamic-bench:end -->"
@@ -52,12 +56,6 @@ CASES = (
     ("default configuration, 2 rows", "", 2, "engine"),
     ("microstepping 8, 2 rows", "[drive]\nmicrostepping = 8\n", 2, "engine"),
 )
-
-
-def process_env() -> dict[str, str]:
-    env = dict(os.environ)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    return env
 
 
 def whole_process(config: Path, rows: int, backend: str, build: Path) -> tuple[list[float], dict]:
@@ -77,19 +75,8 @@ def whole_process(config: Path, rows: int, backend: str, build: Path) -> tuple[l
         "--build",
         str(build),
     ]
-    env = process_env()
-    subprocess.run(cmd, check=False, capture_output=True, timeout=1800, env=env)
-    times, out = [], ""
-    for _ in range(RUNS):
-        t0 = time.perf_counter()
-        proc = subprocess.run(
-            cmd, check=False, capture_output=True, text=True, timeout=1800, env=env
-        )
-        times.append(time.perf_counter() - t0)
-        if proc.returncode not in (0, 1):
-            raise SystemExit(f"dynamic_bench: {' '.join(cmd)} failed: {proc.stderr.strip()}")
-        out = proc.stdout
-    return times, json.loads(out)
+    runs = timed_runs(cmd, RUNS, env=process_env(), ok=(0, 1))
+    return [r.wall_s for r in runs], runs[-1].json()
 
 
 def per_scan(rows: int, overrides: dict, build: Path) -> dict[str, float]:
@@ -245,10 +232,7 @@ def run() -> str:
 
 
 def main() -> int:
-    section = run()
-    print(section, end="")
-    write_section(section, START, END)
-    return 0
+    return bench_main(__doc__, START, END, lambda args: run())
 
 
 if __name__ == "__main__":

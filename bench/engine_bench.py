@@ -26,21 +26,18 @@ and ``<!-- engine-bench:end -->``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, write_section  # noqa: E402
+from benchdoc import Run, bench_main, cpu_model, process_env, run_process  # noqa: E402
 
 START = "<!-- engine-bench:start -->"
 END = "<!-- engine-bench:end -->"
@@ -50,44 +47,9 @@ GOAL = 100.0  # issue 19: a full tray at >= 100x real time
 ARGS = ("-m", "runner.cli.main", "simulate", "--rows", str(ROWS), "--json", "--backend", "engine")
 
 
-@dataclass
-class Run:
-    wall_s: float
-    cpu_s: float
-    peak_mib: float
-    out: dict
-
-
-def process_env() -> dict[str, str]:
-    """The environment of an ordinary run: bytecode caching on."""
-    env = dict(os.environ)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    return env
-
-
 def run_once(checkout: Path) -> Run:
     """One whole process in ``checkout``, timed, and accounted by ``os.wait4``."""
-    with tempfile.TemporaryFile() as err:
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(
-            [sys.executable, *ARGS],
-            cwd=checkout,
-            env=process_env(),
-            stdout=subprocess.PIPE,
-            stderr=err,
-        )
-        assert proc.stdout is not None
-        out = proc.stdout.read()  # to its end: the process has exited or closed it
-        proc.stdout.close()
-        _, status, usage = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        if proc.returncode != 0:
-            err.seek(0)
-            raise SystemExit(
-                f"engine_bench: {checkout}: failed: {err.read().decode(errors='replace')}"
-            )
-    return Run(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, json.loads(out))
+    return run_process([sys.executable, *ARGS], cwd=checkout, env=process_env())
 
 
 def paired(a: Path, b: Path | None, pairs: int) -> dict[str, list[Run]]:
@@ -149,7 +111,7 @@ def _row(label: str, a: list[float], b: list[float] | None, fmt: str) -> str:
 
 def report(runs, vs: Path | None, scans: dict, load: tuple[float, float]) -> str:
     a, b = runs["A"], runs["B"] or None
-    sim_s = a[0].out["simulated_s"]
+    sim_s = a[0].json()["simulated_s"]
     goal_s = sim_s / GOAL
     lines = [
         START,
@@ -159,9 +121,9 @@ def report(runs, vs: Path | None, scans: dict, load: tuple[float, float]) -> str
         f"({platform.system()} {platform.machine()}); load average {load[0]:.1f} at the start "
         f"of this invocation and {load[1]:.1f} at its end (the machine is shared; "
         "see the CPU time). `python -m runner.cli.main simulate --rows 16 --json --backend engine` as a "
-        f"whole process: {sim_s:g} simulated seconds, {a[0].out['scans']} scans, scan loop "
-        f"`{a[0].out['loop']}` (A)"
-        + (f", against `{b[0].out['loop']}` (B)" if b else "")
+        f"whole process: {sim_s:g} simulated seconds, {a[0].json()['scans']} scans, scan loop "
+        f"`{a[0].json()['loop']}` (A)"
+        + (f", against `{b[0].json()['loop']}` (B)" if b else "")
         + f"; {len(a)} runs of each"
         + (", in turn A B A B ..." if b else "")
         + ", after one uncounted run of each; medians (min-max).",
@@ -203,7 +165,7 @@ def report(runs, vs: Path | None, scans: dict, load: tuple[float, float]) -> str
         + " (goal: 64 MiB).",
         "",
         f"The goal ({GOAL:.0f}x) allows {goal_s:.3f} s for the whole process, "
-        f"{goal_s / a[0].out['scans'] * 1e6:.1f} us a scan start-up included.",
+        f"{goal_s / a[0].json()['scans'] * 1e6:.1f} us a scan start-up included.",
         "",
         "In one process, CPU per scan of the whole simulation (microseconds):",
         "",
@@ -233,20 +195,20 @@ def _describe(checkout: Path | None) -> str:
     return f"commit `{head.split()[0]}`" if head else "a checkout"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--vs", type=Path, help="another checkout to pair against (B)")
-    parser.add_argument("--pairs", type=int, default=PAIRS)
-    parser.add_argument("--no-write", action="store_true", help="print only")
-    args = parser.parse_args(argv)
+def section(args: argparse.Namespace) -> str:
     load0 = os.getloadavg()[0]
     runs = paired(REPO, args.vs, args.pairs)
     scans = per_scan()
-    text = report(runs, args.vs, scans, (load0, os.getloadavg()[0]))
-    print(text)
-    if not args.no_write:
-        write_section(text, START, END)
-    return 0
+    return report(runs, args.vs, scans, (load0, os.getloadavg()[0]))
+
+
+def options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vs", type=Path, help="another checkout to pair against (B)")
+    parser.add_argument("--pairs", type=int, default=PAIRS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return bench_main(__doc__, START, END, section, options, argv)
 
 
 if __name__ == "__main__":

@@ -34,13 +34,18 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import (  # noqa: E402
+    bench_main,
+    cpu_model,
+    pickarm_command,
+    run_process,
+    timed_runs,
+)
 
 START = "<!-- first-run-bench:start -->"
 END = "<!-- first-run-bench:end -->"
@@ -58,15 +63,7 @@ def clean_env(**extra: str) -> dict[str, str]:
 
 
 def timed(cmd: list[str], env: dict, cwd: Path = REPO) -> float:
-    t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=3600)
-    elapsed = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise SystemExit(
-            f"first_run_bench: {' '.join(cmd)} failed ({proc.returncode}): "
-            f"{(proc.stderr or proc.stdout).strip()[-2000:]}"
-        )
-    return elapsed
+    return run_process(cmd, cwd=cwd, env=env, timeout=3600).wall_s
 
 
 def fresh_cache(root: Path) -> dict:
@@ -105,9 +102,8 @@ def parse_figures(root: Path, runs: int) -> dict:
         runs,
     )
     warm_env = fresh_cache(root)
-    timed(pickarm + ["prepare"], warm_env)
-    warm = [timed(pickarm + ["prepare"], warm_env) for _ in range(runs)]
-    return {"parallel": parallel, "serial": serial, "warm": warm}
+    warm = timed_runs(pickarm + ["prepare"], runs, cwd=REPO, env=warm_env, timeout=3600)
+    return {"parallel": parallel, "serial": serial, "warm": [r.wall_s for r in warm]}
 
 
 def first_simulate(root: Path, runs: int) -> dict:
@@ -164,20 +160,17 @@ print(json.dumps({"stages": out, "per_pou": per_pou}))
 
 
 def stages(runs: int) -> dict:
-    import json
-
-    results = []
-    for _ in range(runs):
-        proc = subprocess.run(
+    results = [
+        r.json()
+        for r in timed_runs(
             [sys.executable, "-c", STAGES_SCRIPT],
+            runs,
+            warm_up=False,
             cwd=REPO,
             env=clean_env(),
-            capture_output=True,
-            text=True,
             timeout=600,
-            check=True,
         )
-        results.append(json.loads(proc.stdout))
+    ]
     names = list(results[0]["stages"])
     per_stage = {n: med([r["stages"][n] for r in results]) for n in names}
     per_pou = [
@@ -304,16 +297,16 @@ def report(
     return "\n".join(lines) + "\n"
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=RUNS)
     parser.add_argument("--stages", action="store_true", help="also time one cold parse by stage")
     parser.add_argument(
         "--fresh-clone", action="store_true", help="also time fresh clones (network)"
     )
     parser.add_argument("--baseline", metavar="REV", help="with --fresh-clone: also time REV")
-    parser.add_argument("--no-write", action="store_true", help="print, do not rewrite the doc")
-    args = parser.parse_args()
+
+
+def section(args: argparse.Namespace) -> str:
     root = Path(tempfile.mkdtemp(prefix="pickarm-first-run-"))
     try:
         parse_fig = parse_figures(root, args.runs)
@@ -332,11 +325,11 @@ def main() -> int:
             clones = fresh_clone_figures(root, revs, max(1, min(args.runs, 3)))
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    section = report(parse_fig, sim_fig, stage_fig, clones, args.runs)
-    print(section)
-    if not args.no_write:
-        write_section(section, START, END)
-    return 0
+    return report(parse_fig, sim_fig, stage_fig, clones, args.runs)
+
+
+def main() -> int:
+    return bench_main(__doc__, START, END, section, options)
 
 
 if __name__ == "__main__":

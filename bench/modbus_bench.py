@@ -19,7 +19,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import resource
 import signal
 import subprocess
 import sys
@@ -30,7 +29,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model, pickarm_command, run_process  # noqa: E402
 
 START = "<!-- modbus-bench:start -->"
 END = "<!-- modbus-bench:end -->"
@@ -72,13 +71,10 @@ def _simulate(tmp: str, *args: str) -> dict:
         *("simulate", "--backend", "matiec", "--json", "--build", f"{tmp}/build"),
         *args,
     ]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if not proc.stdout:
-        raise SystemExit(f"modbus_bench: {' '.join(cmd)} failed: {proc.stderr.strip()}")
-    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
-    return {**json.loads(proc.stdout), "cpu_s": cpu}
+    done = run_process(cmd, ok=None)
+    if not done.stdout:
+        raise SystemExit(f"modbus_bench: {' '.join(cmd)} failed: {done.stderr.strip()}")
+    return {**done.json(), "cpu_s": done.cpu_s}
 
 
 #: Exchanges of the per-exchange breakdown (about 3 s in all).
@@ -262,10 +258,7 @@ def run() -> str:
 
 
 def main() -> int:
-    section = run()
-    sys.stdout.write(section)
-    write_section(section, START, END)
-    return 0
+    return bench_main(__doc__, START, END, lambda args: run())
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ Results go into docs/benchmarks.md between ``<!-- motor-bench:start -->`` and
 
 from __future__ import annotations
 
+import argparse
 import platform
 import statistics
 import sys
@@ -31,7 +32,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model  # noqa: E402
 
 START = "<!-- motor-bench:start -->"
 END = "<!-- motor-bench:end -->"
@@ -168,17 +169,18 @@ def _cores() -> int:
     return os.cpu_count() or 1
 
 
-def main() -> int:
+def measured(args: argparse.Namespace) -> str:
     results = [
         case_table(1, "averaged"),
         case_table(8, "averaged"),
         case_table(1, "hysteresis"),
         case_idle(),
     ]
-    text = section(results, two_row_simulated_s())
-    print(text)
-    write_section(text, START, END)
-    return 0
+    return section(results, two_row_simulated_s())
+
+
+def main() -> int:
+    return bench_main(__doc__, START, END, measured)
 
 
 if __name__ == "__main__":

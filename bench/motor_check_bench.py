@@ -17,16 +17,14 @@ import argparse
 import os
 import shutil
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model, pickarm_command, run_process  # noqa: E402
 
 START = "<!-- motor-check-bench:start -->"
 END = "<!-- motor-check-bench:end -->"
@@ -34,10 +32,10 @@ CONFIG = '[drive]\nmicrostepping = 8\n[planning]\nmethod = "blended"\n'
 
 
 def timed(args: list[str], home: Path) -> tuple[float, int]:
-    env = dict(os.environ, XDG_CACHE_HOME=str(home))
-    t0 = time.perf_counter()
-    done = subprocess.run(pickarm_command() + args, env=env, capture_output=True)
-    return time.perf_counter() - t0, done.returncode
+    done = run_process(
+        pickarm_command() + args, env=dict(os.environ, XDG_CACHE_HOME=str(home)), ok=None
+    )
+    return done.wall_s, done.returncode
 
 
 IN_PROCESS = """
@@ -60,25 +58,11 @@ print(json.dumps({"cold": cold, "plan": best(lambda: plan(off)), "warm": best(la
 def in_process(config: Path, home: Path) -> dict:
     """The planner and the check timed inside one process (no interpreter
     start or imports: the check's own cost on a loaded machine)."""
-    import json
-
     env = dict(os.environ, XDG_CACHE_HOME=str(home))
-    done = subprocess.run(
-        [sys.executable, "-c", IN_PROCESS, str(config)],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-        cwd=REPO,
-    )
-    return json.loads(done.stdout)
+    return run_process([sys.executable, "-c", IN_PROCESS, str(config)], env=env, cwd=REPO).json()
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--runs", type=int, default=3)
-    parser.add_argument("--no-write", action="store_true")
-    a = parser.parse_args()
+def section(a: argparse.Namespace) -> str:
     work = Path(tempfile.mkdtemp(prefix="pickarm-motor-bench-"))
     try:
         config = work / "c.toml"
@@ -102,7 +86,7 @@ def main() -> int:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     m_off, m_cold, m_warm = (statistics.median(v) for v in (off, cold, warm))
-    section = "\n".join(
+    return "\n".join(
         [
             START,
             "## The planner's motor check (`bench/motor_check_bench.py`)",
@@ -132,10 +116,14 @@ def main() -> int:
             "",
         ]
     )
-    print(section)
-    if not a.no_write:
-        write_section(section, START, END)
-    return 0
+
+
+def options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--runs", type=int, default=3)
+
+
+def main() -> int:
+    return bench_main(__doc__, START, END, section, options)
 
 
 if __name__ == "__main__":

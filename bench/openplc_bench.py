@@ -13,33 +13,24 @@ and ``<!-- openplc-bench:end -->``.
 
 from __future__ import annotations
 
-import json
+import argparse
 import os
 import platform
-import subprocess
 import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model, pickarm_command, run_process  # noqa: E402
 
 START = "<!-- openplc-bench:start -->"
 END = "<!-- openplc-bench:end -->"
 
 
 def run(args: list[str]) -> dict:
-    done = subprocess.run(
-        [*pickarm_command(), "commission", "--runtime", "openplc", "--json", *args],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    if done.returncode not in (0, 1):
-        raise SystemExit(f"openplc_bench: the run failed: {done.stderr.strip()}")
-    return json.loads(done.stdout)
+    cmd = [*pickarm_command(), "commission", "--runtime", "openplc", "--json", *args]
+    return run_process(cmd, cwd=REPO, timeout=900, ok=(0, 1)).json()
 
 
 def held_note(got: dict) -> list[str]:
@@ -137,18 +128,19 @@ def section(got: dict, load: tuple[float, float]) -> str:
     return "\n".join(lines)
 
 
-def main() -> int:
+def measured(args: argparse.Namespace) -> str | None:
     if not os.environ.get("OPENPLC"):
         print("openplc_bench: OPENPLC not set (an OpenPLC v3 checkout, README): skipped")
-        return 0
+        return None
     run(["--rows", "1"])  # warm-up: the core's build into its cache
     before = os.getloadavg()[0]
     got = run([])
     after = os.getloadavg()[0]
-    text = section(got, (before, after))
-    print(text)
-    write_section(text, START, END)
-    return 0
+    return section(got, (before, after))
+
+
+def main() -> int:
+    return bench_main(__doc__, START, END, measured)
 
 
 if __name__ == "__main__":

@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import statistics
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from benchdoc import run_process
 
 CODE = """
 from runner import PLC_DIR
@@ -39,20 +38,8 @@ def run_once(tree: Path) -> tuple[float, float, int]:
     """(wall s, CPU s, characters parsed) of one cold parse in ``tree``."""
     with tempfile.TemporaryDirectory() as home:
         env = dict(os.environ, PYTHONPATH=str(tree), XDG_CACHE_HOME=home)
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        start = time.perf_counter()
-        done = subprocess.run(
-            [sys.executable, "-c", CODE],
-            cwd=tree,
-            env=env,
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        wall = time.perf_counter() - start
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return wall, cpu, int(done.stdout.split()[-1])
+        done = run_process([sys.executable, "-c", CODE], cwd=tree, env=env)
+    return done.wall_s, done.cpu_s, int(done.stdout.split()[-1])
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,7 +26,6 @@ import argparse
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -34,7 +33,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model, pickarm_command, timed_runs  # noqa: E402
 
 from codegen.config import config_with, load_config  # noqa: E402
 from codegen.plan.planner import plan  # noqa: E402
@@ -46,12 +45,7 @@ SECTION_COUNTS = (10, 100, 1000)
 
 def time_process(cmd: list[str], runs: int) -> list[float]:
     """Wall times of ``runs`` complete runs of ``cmd`` (output discarded)."""
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        subprocess.run(cmd, cwd=REPO, stdout=subprocess.DEVNULL, check=True)
-        times.append(time.perf_counter() - t0)
-    return times
+    return [r.wall_s for r in timed_runs(cmd, runs, warm_up=False, cwd=REPO)]
 
 
 def time_planning(config, sections: int, method: str, repeats: int) -> list[float]:
@@ -125,17 +119,12 @@ def run(runs: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=10, help="whole-process runs (default 10)")
-    parser.add_argument("--no-write", action="store_true", help="print only; leave docs/ alone")
-    args = parser.parse_args(argv)
-    section = run(max(1, args.runs))
-    print(section, end="")
-    if not args.no_write:
-        write_section(section, START, END)
-        print(f"wrote {BENCH_FILE.relative_to(REPO)}")
-    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return bench_main(__doc__, START, END, lambda args: run(max(1, args.runs)), options, argv)
 
 
 if __name__ == "__main__":

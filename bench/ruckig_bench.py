@@ -50,7 +50,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import BENCH_FILE, cpu_model, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model  # noqa: E402
 
 from codegen.config import load_config  # noqa: E402
 from codegen.plan.blended import BlendedInput, calculate, plan_move  # noqa: E402
@@ -230,17 +230,12 @@ def run(repeats: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=200, help="calls per median (default 200)")
-    parser.add_argument("--no-write", action="store_true", help="print only; leave docs/ alone")
-    args = parser.parse_args(argv)
-    section = run(max(1, args.repeats))
-    print(section, end="")
-    if not args.no_write:
-        write_section(section, START, END)
-        print(f"wrote {BENCH_FILE.relative_to(REPO)}")
-    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return bench_main(__doc__, START, END, lambda args: run(max(1, args.repeats)), options, argv)
 
 
 if __name__ == "__main__":

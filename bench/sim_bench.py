@@ -25,11 +25,11 @@ Results go into docs/benchmarks.md between ``<!-- sim-bench:start -->`` and
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -39,7 +39,13 @@ T_START = time.perf_counter()  # --stages: imports are timed from here
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, pickarm_command, write_section  # noqa: E402
+from benchdoc import (  # noqa: E402
+    bench_main,
+    cpu_model,
+    pickarm_command,
+    process_env,
+    timed_runs,
+)
 
 START = "<!-- sim-bench:start -->"
 END = "<!-- sim-bench:end -->"
@@ -48,33 +54,6 @@ RUNS = 5
 TARGETS = {"matiec": 500.0, "engine": 20.0}
 #: (backend, scan loop) measured as whole processes
 CASES = (("matiec", "c"), ("matiec", "python"), ("engine", "python"))
-
-
-def process_env() -> dict[str, str]:
-    """The environment of an ordinary run: bytecode caching on."""
-    env = dict(os.environ)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    return env
-
-
-def timed_runs(cmd: list[str], runs: int, before=None) -> tuple[list[float], str]:
-    """Wall times of ``runs`` runs of ``cmd`` after one warm-up, and the last
-    stdout; ``before`` (untimed) runs before each timed run."""
-    env = process_env()
-    subprocess.run(cmd, check=False, capture_output=True, timeout=1800, env=env)  # warm caches
-    times, out = [], ""
-    for _ in range(runs):
-        if before is not None:
-            before()
-        t0 = time.perf_counter()
-        proc = subprocess.run(
-            cmd, check=False, capture_output=True, text=True, timeout=1800, env=env
-        )
-        times.append(time.perf_counter() - t0)
-        if proc.returncode != 0:
-            raise SystemExit(f"sim_bench: {' '.join(cmd)} failed: {proc.stderr.strip()}")
-        out = proc.stdout
-    return times, out
 
 
 def whole_process(
@@ -94,8 +73,8 @@ def whole_process(
         "--build",
         str(build),
     ]
-    times, out = timed_runs(cmd, RUNS, before=_forget_plan if cold_plan else None)
-    return times, json.loads(out)
+    runs = timed_runs(cmd, RUNS, before=_forget_plan if cold_plan else None, env=process_env())
+    return [r.wall_s for r in runs], runs[-1].json()
 
 
 def _forget_plan() -> None:
@@ -195,37 +174,24 @@ def import_cost(module: str, preload: str = "", runs: int = RUNS) -> float:
         + first
         + f"t = time.perf_counter(); import {module}; print(time.perf_counter() - t)"
     )
-    env = process_env()
-    times = [
-        float(
-            subprocess.run(
-                [sys.executable, "-c", code],
-                check=True,
-                capture_output=True,
-                text=True,
-                timeout=600,
-                env=env,
-            ).stdout
-        )
-        for _ in range(runs)
-    ]
-    return statistics.median(times)
+    measured = timed_runs(
+        [sys.executable, "-c", code], runs, warm_up=False, env=process_env(), timeout=600
+    )
+    return statistics.median(float(r.stdout) for r in measured)
 
 
 def stage_breakdown(build: Path) -> tuple[float, dict[str, float]]:
     """(median interpreter start-up, median seconds per stage) over RUNS processes."""
-    start_times, _ = timed_runs([sys.executable, "-c", "pass"], RUNS)
+    start = timed_runs([sys.executable, "-c", "pass"], RUNS, env=process_env())
     per_stage: dict[str, list[float]] = {}
     cmd = [sys.executable, str(Path(__file__).resolve()), "--stages", str(build)]
-    env = process_env()
-    subprocess.run(cmd, check=False, capture_output=True, timeout=1800, env=env)
-    for _ in range(RUNS):
-        proc = subprocess.run(
-            cmd, check=True, capture_output=True, text=True, timeout=1800, env=env
-        )
-        for name, seconds in json.loads(proc.stdout).items():
+    for run in timed_runs(cmd, RUNS, env=process_env()):
+        for name, seconds in run.json().items():
             per_stage.setdefault(name, []).append(seconds)
-    return statistics.median(start_times), {k: statistics.median(v) for k, v in per_stage.items()}
+    return (
+        statistics.median(r.wall_s for r in start),
+        {k: statistics.median(v) for k, v in per_stage.items()},
+    )
 
 
 # ---------------------------------------------------------------- per scan
@@ -367,21 +333,8 @@ def library_load_cost(runs: int = RUNS) -> float:
         "import time, runner.csim as c; t = time.perf_counter(); c.get_lib(); "
         "print(time.perf_counter() - t)"
     )
-    env = process_env()
-    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, env=env, cwd=REPO)
-    return statistics.median(
-        float(
-            subprocess.run(
-                [sys.executable, "-c", code],
-                check=True,
-                capture_output=True,
-                text=True,
-                env=env,
-                cwd=REPO,
-            ).stdout
-        )
-        for _ in range(runs)
-    )
+    measured = timed_runs([sys.executable, "-c", code], runs, env=process_env(), cwd=REPO)
+    return statistics.median(float(r.stdout) for r in measured)
 
 
 def separate_vs_linked(build: Path, runs: int = 2 * RUNS + 1) -> dict[str, list[float]]:
@@ -607,14 +560,19 @@ def run() -> str:
     return "\n".join(lines).replace("LOAD_NOTE", note)
 
 
+def section(args: argparse.Namespace) -> str | None:
+    if args.stages is not None:
+        print(json.dumps(stages(args.stages)))
+        return None
+    return run()
+
+
+def options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--stages", type=Path, metavar="BUILD", help="time one process's stages")
+
+
 def main() -> int:
-    if len(sys.argv) == 3 and sys.argv[1] == "--stages":
-        print(json.dumps(stages(Path(sys.argv[2]))))
-        return 0
-    section = run()
-    print(section, end="")
-    write_section(section, START, END)
-    return 0
+    return bench_main(__doc__, START, END, section, options)
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ and ``<!-- sweep-bench:end -->``.
 
 from __future__ import annotations
 
+import argparse
 import platform
 import statistics
 import sys
@@ -31,7 +32,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, write_section  # noqa: E402
+from benchdoc import bench_main, cpu_model  # noqa: E402
 
 START = "<!-- sweep-bench:start -->"
 END = "<!-- sweep-bench:end -->"
@@ -171,17 +172,18 @@ def _cores() -> int:
     return os.cpu_count() or 1
 
 
-def main() -> int:
+def measured(args: argparse.Namespace) -> str:
     with tempfile.TemporaryDirectory(prefix="pickarm-sweep-bench-") as tmp:
         tmp = Path(tmp)
         d = direct(tmp)
         one = on_cluster(tmp, 1, 40)
         two = on_cluster(tmp, 2, 60)
         cold = matiec_cold(tmp)
-    text = section(d, one, two, cold)
-    print(text)
-    write_section(text, START, END)
-    return 0
+    return section(d, one, two, cold)
+
+
+def main() -> int:
+    return bench_main(__doc__, START, END, measured)
 
 
 if __name__ == "__main__":
