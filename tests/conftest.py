@@ -3,11 +3,16 @@ with the reason printed in pytest's summary (-ra), when it is absent; tests of
 the C twins take ``csim_lib`` and skip when gcc cannot build runner/csim; the
 OpenPLC v3 tests take ``openplc`` (the checkout ``OPENPLC`` names), ``netns``
 (a loopback-only namespace) and ``openplc_core`` (the core built for the soft
-PLC's program) and skip the same way (tests/openplc)."""
+PLC's program) and skip the same way (tests/openplc).  ``run_json`` runs a
+fresh process and reads the JSON it prints."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -39,6 +44,25 @@ def csim_lib():
 @pytest.fixture(scope="session")
 def repo() -> Path:
     return REPO
+
+
+def run_json(
+    cmd: Sequence[str],
+    *,
+    env: dict[str, str] | None = None,
+    cwd: Path | str | None = None,
+    timeout: float = 600,
+    ok: tuple[int, ...] = (0,),
+) -> Any:
+    """Run ``cmd`` as a fresh process (its own interpreter: a crash, an import
+    or a cache is its own) and return its standard output read as JSON, after
+    asserting that it exited with a status in ``ok`` (its standard error is
+    the message when not)."""
+    done = subprocess.run(
+        list(cmd), cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
+    assert done.returncode in ok, done.stderr
+    return json.loads(done.stdout)
 
 
 def tables_for(config) -> str:

@@ -6,7 +6,6 @@ through a subprocess: a library loaded blind could crash the process."""
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -14,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import run_json
 
 from codegen import cache as caches
 from codegen.config import config_with, load_config
@@ -44,16 +44,7 @@ FILE_DAMAGE = {"truncated": truncate, "garbled": garble, "a directory": to_direc
 
 
 def pickarm_json(env: dict, *argv: str) -> dict:
-    done = subprocess.run(
-        [sys.executable, "-m", "runner.cli.main", *argv, "--json"],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=600,
-    )
-    assert done.returncode == 0, done.stderr
-    d = json.loads(done.stdout)
+    d = run_json([sys.executable, "-m", "runner.cli.main", *argv, "--json"], cwd=REPO, env=env)
     return {k: v for k, v in d.items() if k not in WALL}
 
 

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import run_json
 
 from runner.cli.main import main
 
@@ -221,11 +222,7 @@ def test_subprocess_bad_input_has_no_traceback(tmp_path):
 
 @pytest.mark.slow
 def test_subprocess_plan_succeeds():
-    proc = subprocess.run(
-        [*_pickarm(), "plan", "--json"], capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)["totals"]["x_pulses"] == 2300
+    assert run_json([*_pickarm(), "plan", "--json"], timeout=120)["totals"]["x_pulses"] == 2300
 
 
 @pytest.mark.slow

@@ -4,13 +4,12 @@ meant."""
 
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
 import textwrap
 from typing import Any
 
 import pytest
+from conftest import run_json
 
 from codegen.errors import PickarmError
 from runner.openplc.mbconfig import MasterConfig, SlaveDevice, Span, check, parse
@@ -126,15 +125,9 @@ _PROBE = textwrap.dedent(
 
 
 def test_openplc_reads_it_as_written(openplc_core, netns, repo):
-    done = subprocess.run(
-        [*netns, sys.executable, "-c", _PROBE, str(openplc_core.binary)],
-        cwd=repo,
-        capture_output=True,
-        text=True,
-        timeout=60,
+    got = run_json(
+        [*netns, sys.executable, "-c", _PROBE, str(openplc_core.binary)], cwd=repo, timeout=60
     )
-    assert done.returncode == 0, done.stderr
-    got = json.loads(done.stdout)
     from runner.io import modbus_map as mm
 
     # the master's first transaction: read the whole status block (FC 4) of unit 1

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import run_json
 
 from codegen import cache as caches
 from codegen.cc import find_cc
@@ -238,16 +239,7 @@ def test_without_a_c_compiler_everything_falls_back_in_one_line(tmp_path):
         "CC": str(tmp_path / "no-such-cc"),
         "XDG_CACHE_HOME": str(tmp_path / "xdg"),
     }
-    done = subprocess.run(
-        [sys.executable, "-c", NO_CC],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
-    out = json.loads(done.stdout)
+    out = run_json([sys.executable, "-c", NO_CC], cwd=REPO, env=env, timeout=120)
     message = f"C compiler {tmp_path / 'no-such-cc'} not found (the C scan loop needs gcc; set CC)"
     assert out == {
         "kernel": True,
@@ -264,17 +256,14 @@ def test_without_a_c_compiler_the_engine_measures_with_the_python_kernel(tmp_pat
 
     args = ["simulate", "--backend", "engine", "--rows", "1", "--json"]
     env = {**os.environ, "CC": str(tmp_path / "no-such-cc")}
-    done = subprocess.run(
+    python = run_json(
         [sys.executable, "-m", "runner.cli.main", *args, "--build", str(tmp_path / "a")],
         cwd=REPO,
-        capture_output=True,
-        text=True,
         env=env,
         timeout=300,
     )
-    assert done.returncode == 0, done.stderr
     assert main([*args, "--build", str(tmp_path / "b")]) == 0
-    python, c = json.loads(done.stdout), json.loads(capsys.readouterr().out)
+    c = json.loads(capsys.readouterr().out)
     assert any(m["path_max_m"] for m in c["moves"])
     # without gcc the engine's scans run on the Python loop too; with it, on the C loop
     assert (python["loop"], c["loop"]) == ("python", "c")

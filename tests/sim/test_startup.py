@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 
 import pytest
-from conftest import REPO
+from conftest import REPO, run_json
 
 #: Modules a warm matiec simulation without faults, trace, CAN or network
 #: must not import (a name covers its submodules).
@@ -70,18 +69,10 @@ def test_a_warm_matiec_simulation_loads_only_its_own_path(matiec, tmp_path):
     runs = []
     for n in range(2):  # cold (plans, builds, stores), then warm
         out = tmp_path / f"run{n}.json"
-        done = subprocess.run(
-            [sys.executable, "-c", RUN, str(out)],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=600,
-        )
-        assert done.returncode == 0, done.stderr
+        report = run_json([sys.executable, "-c", RUN, str(out)], cwd=REPO, env=env)
         runs.append(json.loads(out.read_text()))
         assert runs[-1]["status"] == 0
-        assert json.loads(done.stdout)["stop_reason"] == "done"
+        assert report["stop_reason"] == "done"
     cold, warm = (_loaded(r["modules"]) for r in runs)
     # the check sees a heavy import: the cold run plans with numpy and compiles with subprocess
     assert {"numpy", "codegen.plan", "subprocess"} <= set(cold)

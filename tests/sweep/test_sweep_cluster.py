@@ -22,6 +22,7 @@ from pathlib import Path
 
 import psutil
 import pytest
+from conftest import run_json
 
 from codegen.config import load_config
 
@@ -46,17 +47,12 @@ def _write(path: Path, text: str) -> Path:
 
 
 def _sweep(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "runner.cli.main", "sweep", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    return subprocess.run([*SWEEP, *args], capture_output=True, text=True, timeout=timeout)
 
 
-def _totals(proc: subprocess.CompletedProcess) -> dict:
-    assert proc.returncode == 0, proc.stderr
-    return json.loads(proc.stdout)
+def _totals(*args: str) -> dict:
+    """The totals ``pickarm sweep ... --json`` prints, the run a success."""
+    return run_json([*SWEEP, *args], timeout=300)
 
 
 def _rows(out: Path) -> list[dict]:
@@ -147,7 +143,7 @@ def local_run(tmp_path_factory):
     """The kinematic spec swept on a LocalCluster of two workers."""
     tmp = tmp_path_factory.mktemp("local")
     spec = _write(tmp / "spec.toml", KINEMATIC_SPEC)
-    totals = _totals(_sweep(str(spec), "--out", str(tmp / "out"), "--workers", "2", "--json"))
+    totals = _totals(str(spec), "--out", str(tmp / "out"), "--workers", "2", "--json")
     return spec, tmp / "out", totals
 
 
@@ -177,23 +173,19 @@ def test_a_local_cluster_sweeps_the_grid_in_its_order(local_run):
 def test_a_separately_started_cluster_gives_the_same_rows(local_run, external, tmp_path):
     spec, out, _ = local_run
     remote = _totals(
-        _sweep(
-            str(spec),
-            "--out",
-            str(tmp_path / "remote"),
-            "--scheduler",
-            str(external.file),
-            "--json",
-        )
+        str(spec),
+        "--out",
+        str(tmp_path / "remote"),
+        "--scheduler",
+        str(external.file),
+        "--json",
     )
     assert remote == {**remote, "points": 3, "computed": 3, "failed": 0}
     assert (tmp_path / "remote" / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
     # a scheduler address (not a file) reaches the same cluster
     address = json.loads(external.file.read_text())["address"]
     assert address.startswith("tcp://127.0.0.1:")
-    again = _totals(
-        _sweep(str(spec), "--out", str(tmp_path / "remote2"), "--scheduler", address, "--json")
-    )
+    again = _totals(str(spec), "--out", str(tmp_path / "remote2"), "--scheduler", address, "--json")
     assert again["computed"] == 3
     assert (tmp_path / "remote2" / "results.csv").read_bytes() == (out / "results.csv").read_bytes()
 
@@ -204,7 +196,7 @@ def test_a_resumed_sweep_computes_nothing_and_a_grown_grid_only_its_new_points(l
     spec, done, _ = local_run
     out = tmp_path / "out"
     shutil.copytree(done, out)
-    again = _totals(_sweep(str(spec), "--out", str(out), "--json"))
+    again = _totals(str(spec), "--out", str(out), "--json")
     assert again == {**again, "points": 3, "computed": 0, "cached": 3, "failed": 0}
     assert (out / "results.csv").read_bytes() == (done / "results.csv").read_bytes()
     # a damaged record is in doubt: computed again, the others kept
@@ -214,7 +206,7 @@ def test_a_resumed_sweep_computes_nothing_and_a_grown_grid_only_its_new_points(l
     grown = _write(
         tmp_path / "grown.toml", KINEMATIC_SPEC.replace("[8, 12, 16]", "[8, 12, 16, 20]")
     )
-    more = _totals(_sweep(str(grown), "--out", str(out), "--workers", "1", "--json"))
+    more = _totals(str(grown), "--out", str(out), "--workers", "1", "--json")
     assert more == {**more, "points": 4, "computed": 2, "cached": 2, "failed": 0}
     assert len(list((out / "points").glob("*.json"))) == 4
     assert _rows(out)[:3] == _rows(done)
@@ -303,7 +295,7 @@ def test_ctrl_c_keeps_what_finished_and_leaves_no_process(tmp_path):
         time.sleep(0.2)
     assert not alive, f"processes left behind: {alive}"
     # what finished is kept: the rerun computes only the rest
-    rest = _totals(_sweep(str(spec), "--out", str(out), "--workers", "2", "--json"))
+    rest = _totals(str(spec), "--out", str(out), "--workers", "2", "--json")
     assert rest == {**rest, "points": 4, "cached": kept, "computed": 4 - kept, "failed": 0}
 
 
@@ -342,7 +334,7 @@ backend = "engine"
 """,
     )
     out = tmp_path / "out"
-    totals = _totals(_sweep(str(spec), "--out", str(out), "--workers", "1", "--json"))
+    totals = _totals(str(spec), "--out", str(out), "--workers", "1", "--json")
     assert totals["computed"] == 2
     rows = _rows(out)
     for row in rows:
@@ -351,14 +343,11 @@ backend = "engine"
             "simulation.plant": "dynamic",
         }
         config = _write(tmp_path / "point.toml", _toml(values))
-        proc = subprocess.run(
+        sim = run_json(
             [*PICKARM, "simulate", "--config", str(config), "--rows", "1", *ENGINE_JSON],
-            capture_output=True,
-            text=True,
             timeout=300,
+            ok=(0, 1),  # 1: a move lost steps
         )
-        assert proc.returncode in (0, 1), proc.stderr  # 1: a move lost steps
-        sim = json.loads(proc.stdout)
         t = sim["totals"]
         assert int(row["steps_lost_x"]) == t["steps_lost"]["x"]
         assert int(row["steps_lost_y"]) == t["steps_lost"]["y"]
@@ -381,14 +370,14 @@ backend = "engine"
         tmp_path / "search.toml",
         spec.read_text() + "\n[search]\ntrials = 4\nseed = 3\nmin_torque_margin_n_m = 0.0\n",
     )
-    found = _totals(_sweep(str(search), "--out", str(out), "--workers", "1", "--json"))
+    found = _totals(str(search), "--out", str(out), "--workers", "1", "--json")
     assert found["computed"] == 0 and found["failed"] == 0
     assert 1 <= found["points"] <= 2
     searched = _rows(out)
     assert len({r["config_sha256"] for r in searched}) == len(searched) == found["points"]
     # the same search into an empty directory computes its points: the same rows
     fresh = tmp_path / "fresh"
-    computed = _totals(_sweep(str(search), "--out", str(fresh), "--workers", "1", "--json"))
+    computed = _totals(str(search), "--out", str(fresh), "--workers", "1", "--json")
     assert computed == {**computed, "computed": found["points"], "cached": 0, "failed": 0}
     assert _rows(fresh) == searched
     text = _sweep(str(search), "--out", str(out), "--workers", "1")
