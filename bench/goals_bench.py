@@ -29,21 +29,18 @@ and ``<!-- goals-bench:end -->``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
 import subprocess
 import sys
-import tempfile
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchdoc import cpu_model, write_section  # noqa: E402
+from benchdoc import Run, bench_main, cpu_model, process_env, run_process  # noqa: E402
 
 START = "<!-- goals-bench:start -->"
 END = "<!-- goals-bench:end -->"
@@ -74,46 +71,12 @@ FIGURES = (
 )
 
 
-@dataclass
-class Run:
-    wall_s: float
-    cpu_s: float
-    peak_mib: float
-    out: dict
-
-
-def process_env() -> dict[str, str]:
-    """The environment of an ordinary run: bytecode caching on."""
-    env = dict(os.environ)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    return env
-
-
 def run_once(checkout: Path, args: tuple[str, ...]) -> Run:
-    """One whole process in ``checkout``, timed, and accounted by ``os.wait4``;
-    exit status 1 (a fault, steps lost) is a result here, not a failure."""
-    with tempfile.TemporaryFile() as err:
-        t0 = time.perf_counter()
-        proc = subprocess.Popen(
-            [sys.executable, *SIMULATE, *args],
-            cwd=checkout,
-            env=process_env(),
-            stdout=subprocess.PIPE,
-            stderr=err,
-        )
-        assert proc.stdout is not None
-        out = proc.stdout.read()  # to its end: the process has exited or closed it
-        proc.stdout.close()
-        _, status, usage = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - t0
-        code = os.waitstatus_to_exitcode(status)
-        if code not in (0, 1):
-            err.seek(0)
-            raise SystemExit(
-                f"goals_bench: {checkout}: {' '.join(args)} failed ({code}): "
-                f"{err.read().decode(errors='replace').strip()[-2000:]}"
-            )
-    return Run(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, json.loads(out))
+    """One whole process in ``checkout``; exit status 1 (a fault, steps lost)
+    is a result here, not a failure."""
+    return run_process(
+        [sys.executable, *SIMULATE, *args], env=process_env(), cwd=checkout, ok=(0, 1)
+    )
 
 
 def paired(figure: Figure, a: Path, b: Path | None, pairs: int) -> tuple[list[Run], list[Run]]:
@@ -154,10 +117,10 @@ def _ratio(a: list[float], b: list[float]) -> str:
 
 
 def figure_rows(figure: Figure, a: list[Run], b: list[Run]) -> list[str]:
-    sim_s = a[0].out["simulated_s"]
+    sim_s = a[0].json()["simulated_s"]
     goal_s = sim_s / figure.goal_x
-    ended = sorted({r.out["stop_reason"] for r in a})
-    lost = sorted({n for r in a if (n := steps_lost(r.out)) is not None})
+    ended = sorted({r.json()["stop_reason"] for r in a})
+    lost = sorted({n for r in a if (n := steps_lost(r.json())) is not None})
     done = ended == ["done"] and (not lost or lost == [0])
     met = _m([r.wall_s for r in a]) <= goal_s and (done or not figure.must_end_done)
     peak_met = max(r.peak_mib for r in a) <= MEMORY_GOAL_MIB
@@ -245,12 +208,7 @@ def report(results, skipped: list[str], vs: Path | None, load: tuple[float, floa
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--vs", type=Path, help="another checkout to pair against (B)")
-    parser.add_argument("--pairs", type=int, default=PAIRS)
-    parser.add_argument("--no-write", action="store_true", help="print only")
-    args = parser.parse_args(argv)
+def measure(args: argparse.Namespace) -> str:
     load0 = os.getloadavg()[0]
     results, skipped = [], []
     for figure in FIGURES:
@@ -258,11 +216,16 @@ def main(argv: list[str] | None = None) -> int:
             skipped.append(f"{figure.label} (IEC2C not set).")
             continue
         results.append((figure, paired(figure, REPO, args.vs, args.pairs)))
-    text = report(results, skipped, args.vs, (load0, os.getloadavg()[0]), args.pairs)
-    print(text)
-    if not args.no_write:
-        write_section(text, START, END)
-    return 0
+    return report(results, skipped, args.vs, (load0, os.getloadavg()[0]), args.pairs)
+
+
+def options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--vs", type=Path, help="another checkout to pair against (B)")
+    parser.add_argument("--pairs", type=int, default=PAIRS)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return bench_main(__doc__, START, END, measure, options, argv)
 
 
 if __name__ == "__main__":
