@@ -7,7 +7,8 @@ Measured in-process on one axis of the default configuration:
 * the X axis playing the second arc's table (2.9 s, up to 2 kHz full steps,
   the cycle's longest X move) as an ideal pulse output plays it, at
   microstepping 1 and 8 (8 x the step events), with the averaged chopper,
-  and at microstepping 1 with the hysteresis chopper;
+  and at microstepping 1 with the hysteresis chopper (on the generic chopper
+  drive: the shipped drive interpolates, which that bridge cannot model);
 * an axis holding still (no step events): what an idle axis costs, since a
   plant integrates both axes all the time.
 
@@ -46,9 +47,22 @@ TARGET_FACTOR = 10.0
 def _config(microstepping: int, chopper: str):
     from codegen.config import config_with, load_config
 
-    return config_with(
-        load_config(None), {"drive.microstepping": microstepping, "drive.chopper": chopper}
-    )
+    shipped = load_config(None)
+    overrides: dict[str, object] = {"drive.microstepping": microstepping, "drive.chopper": chopper}
+    if chopper == "hysteresis":
+        # the shipped drive interpolates, which the switching bridge cannot model
+        # (codegen.config): the bare chopper of the same motor, its anti-resonance
+        # damping moved to the load, as tests/plant/test_stepper_twin.py does
+        damping = shipped.drive.anti_resonance_n_m_s
+        overrides.update(
+            {
+                "drive.profile": "generic_chopper",
+                "drive.anti_resonance_n_m_s": 0.0,
+                "load.x.oscillation_damping_n_m_s": damping,
+                "load.y.oscillation_damping_n_m_s": damping,
+            }
+        )
+    return config_with(shipped, overrides)
 
 
 def case_table(microstepping: int, chopper: str) -> dict:
