@@ -14,6 +14,8 @@ entry is either right or absent and deleting any of them only costs time:
 * ``blark-pou``: ``<sha256>.pickle``, 1-500 kB, by :mod:`runner.backends.engine.parse`; 1024 kept;
 * ``engine``: ``<sha256>.marshal`` (the engine's compiled module), ~0.4 MB, by
   :mod:`runner.backends.engine.module_cache`; 64 kept;
+* ``engine-c``: ``<key>/`` (the engine's program compiled to C and built), ~0.1 MB, by
+  :mod:`runner.backends.engine.native_lib`; 16 kept;
 * ``motor``: ``<key>.json``, ~0.2 kB, by :mod:`codegen.motor.motor_check`; 4096 kept;
 * ``toml``: ``<key>.json``, ~4 kB, a configuration file's parsed TOML, by
   :func:`codegen.config.parse_toml`; 64 kept;
@@ -53,6 +55,7 @@ LIMITS = {
     "blark": 256,
     "blark-pou": 1024,
     "engine": 64,
+    "engine-c": 16,
     "motor": 4096,
     "motor-csim": 4,
     "toml": 64,

@@ -8,25 +8,31 @@ number of nanosecond ticks so that it never drifts.
 
 from __future__ import annotations
 
+import ctypes
+import os
+import struct
 import time as _time
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 from codegen.errors import PickarmError
 from codegen.files import MAX_SOURCE_BYTES, read_input_text
 from runner.backends.base import PlcBackend, Value
 from runner.backends.engine import module_cache
-from runner.backends.engine.image import InputWriter, output_reader
+from runner.backends.engine.image import InputWriter, coerce, output_reader
 from runner.backends.engine.module import (
     CompiledProgram,
     IoPoint,
     ModuleRecord,
     instantiate,
 )
-from runner.backends.engine.native import EngineNativeScan, native_scan
+from runner.backends.engine.native import _CODES, EngineNativeScan, native_scan
 from runner.backends.engine.runtime import ScanFault
 from runner.backends.engine.values import time_from_ns
+
+if TYPE_CHECKING:
+    from runner.backends.engine.native_lib import NativeProgram
 
 
 def read_texts(sources: list[Path]) -> list[tuple[str, str]]:
@@ -97,12 +103,37 @@ def compiled_module(sources: list[Path]) -> tuple[ModuleRecord, bool, dict[str, 
     return record, False, cached
 
 
+#: The environment variable that chooses the engine's program: ``native``
+#: (the C program, an error where it cannot be built), ``python`` (the Python
+#: program) or ``auto`` (the default: native where the emitter accepts the
+#: program and a C compiler is present, else Python).
+PROGRAM_ENV = "PICKARM_ENGINE_PROGRAM"
+PROGRAMS = ("auto", "native", "python")
+
+
+def program_choice(choice: str | None = None) -> str:
+    """The program choice: ``choice`` when given, else :data:`PROGRAM_ENV`, else auto."""
+    value = choice if choice is not None else os.environ.get(PROGRAM_ENV) or "auto"
+    if value not in PROGRAMS:
+        raise PickarmError(
+            f"engine program {value!r}: choose from {', '.join(PROGRAMS)} ({PROGRAM_ENV})"
+        )
+    return value
+
+
 class EngineBackend(PlcBackend):
-    """A soft PLC in Python: blark-parsed ST compiled to Python source."""
+    """A soft PLC of blark-parsed ST, compiled to C (the native program,
+    :mod:`runner.backends.engine.cemit`) or to Python source (the fallback)."""
 
     name = "engine"
 
-    def __init__(self) -> None:
+    def __init__(self, program: str | None = None) -> None:
+        self.program_choice = program_choice(program)
+        #: "native" or "python" once loaded: which program runs the scans
+        self.program_kind = ""
+        #: why the native program does not run ("" when it does)
+        self.native_reason = ""
+        self._native: NativeProgram | None = None
         self._program: CompiledProgram | None = None
         self._tick_ns = 0
         self._ticks = 0
@@ -136,12 +167,74 @@ class EngineBackend(PlcBackend):
         )
         self._tick_ns = tick_ns
         self._ticks = 0
+        self._load_native(record)
         self.load_seconds = _time.perf_counter() - start
 
+    def _load_native(self, record: ModuleRecord) -> None:
+        """The native program of ``record`` when chosen and possible; the
+        reason it is not otherwise (``native`` makes that an error)."""
+        if self._native is not None:
+            self._native.close()
+        self._native = None
+        self.program_kind = "python"
+        if self.program_choice == "python":
+            self.native_reason = f"{PROGRAM_ENV}=python"
+            return
+        reason = record.c_refusal
+        if not reason:
+            from runner.backends.engine import native_lib
+
+            try:
+                lib = native_lib.load(native_lib.build(record.c_source))
+                self._native = native_lib.NativeProgram(lib, record)
+            except PickarmError as exc:
+                reason = str(exc)
+        if self._native is None:
+            if self.program_choice == "native":
+                raise PickarmError(f"engine: no native program: {reason}")
+            self.native_reason = reason
+            return
+        self.program_kind = "native"
+        self.native_reason = ""
+        io = self._loaded().io
+        self._in_points = {n: p for n, p in io.items() if p.direction == "input"}
+        self._signals = image_signals(io)
+        self._in_buffer = (ctypes.c_uint8 * max(1, _image_size(io, "input"))).from_address(
+            self._native.inputs
+        )
+        out_points = [p for p in io.values() if p.direction == "output"]
+        self._out_names = [p.name for p in out_points]
+        self._out_struct = struct.Struct("=" + "".join(_CODES[p.type] for p in out_points))
+        self._out_buffer = (ctypes.c_uint8 * max(1, self._out_struct.size)).from_address(
+            self._native.outputs
+        )
+        self._in_structs = {
+            name: struct.Struct("=" + _CODES[p.type]) for name, p in self._in_points.items()
+        }
+
     def write_inputs(self, values: dict[str, Value]) -> None:
-        self._write(values)
+        native = self._native
+        if native is None:
+            self._write(values)
+            return
+        points, signals, structs, buffer = (
+            self._in_points,
+            self._signals,
+            self._in_structs,
+            self._in_buffer,
+        )
+        for name, value in values.items():
+            point = points.get(name)
+            if point is None:
+                self._write({name: value})  # the Python writer's error for a wrong name
+                continue
+            structs[name].pack_into(buffer, signals[name][1], coerce(point, value))
 
     def scan(self) -> None:
+        native = self._native
+        if native is not None:
+            native.scan()
+            return
         program = self._program
         if program is None:
             _not_loaded()
@@ -153,7 +246,12 @@ class EngineBackend(PlcBackend):
         self._ticks += 1
 
     def read_outputs(self) -> dict[str, Value]:
-        return self._read()
+        native = self._native
+        if native is None:
+            return self._read()
+        # the instance's outputs as they are now (after a fault too), as the Python program's
+        native.lib.pk_write_outputs(native.state)
+        return dict(zip(self._out_names, self._out_struct.unpack_from(self._out_buffer)))
 
     # -- beyond the interface ---------------------------------------------------
 
@@ -171,6 +269,8 @@ class EngineBackend(PlcBackend):
     def resume_at(self, scans: int) -> None:
         """Go on from scan ``scans``: C code ran the scans before it (``native_scan``)."""
         self._ticks = scans
+        if self._native is not None:
+            self._native.scans = scans
 
     @property
     def tick_ns(self) -> int:
@@ -178,10 +278,31 @@ class EngineBackend(PlcBackend):
         return self._tick_ns
 
     def native_scan(self) -> EngineNativeScan:
-        """The loaded program's scan for C code (:mod:`runner.backends.engine.native`):
-        the C scan loop then runs the plant and the pulse outputs, the program
-        stays Python."""
-        return native_scan(self, self._loaded())
+        """The loaded program's scan for C code: the native program's own
+        ``void scan(void)`` (its state selected), or the Python program's
+        behind a ctypes callback (:mod:`runner.backends.engine.native`)."""
+        program = self._loaded()
+        native = self._native
+        if native is None:
+            return native_scan(self, program)
+        native.select()
+
+        def image_written() -> None:
+            """C is done: its last inputs into the instance (as the Python
+            program's callback leaves them), a kept fault raised."""
+            native.lib.pk_read_inputs(native.state)
+            native.raise_fault()
+
+        assert native.scan_address is not None  # a loaded library has its scan
+        return EngineNativeScan(
+            native.scan_address,
+            native.inputs,
+            native.outputs,
+            dict(self._signals),
+            image_written,
+            native,
+            native.faulted,
+        )
 
     @property
     def io_map(self) -> dict[str, IoPoint]:
@@ -191,28 +312,41 @@ class EngineBackend(PlcBackend):
     @property
     def time_s(self) -> float:
         """PLC time of the next scan."""
-        return self._ticks * self._tick_ns / 1e9
+        return self.scans * self._tick_ns / 1e9
 
     @property
     def scans(self) -> int:
+        if self._native is not None:
+            return self._native.scans
         return self._ticks
 
     def read(self, path: str):
         """Any variable of the program instance by dotted ST path (for tests and
-        diagnostics), e.g. ``"Seq.State"``; ``[i]`` indexes from 0, not from the ST bound."""
-        obj = self._loaded().instance
+        diagnostics), e.g. ``"Seq.State"``; ``[i]`` indexes from 0, not from the ST bound.
+        Of the native program, an array or structure is its ctypes mirror."""
+        obj = self.instance
         for part in filter(None, path.split(".")):
             name, _, index = part.partition("[")
             obj = getattr(obj, name.upper())
+            if isinstance(obj, ctypes._Pointer):
+                obj = obj.contents
             if index:
                 obj = obj[int(index.rstrip("]"))]
         return obj
+
+    @property
+    def instance(self):
+        """The program instance: the Python program's object, or the native
+        program's ctypes mirror of its C struct."""
+        if self._native is not None:
+            return self._native.instance
+        return self._loaded().instance
 
     def write(self, path: str, value) -> None:
         """Set any variable of the program instance by dotted ST path (tests and
         diagnostics); the value is stored as given, so give it the right type."""
         parts = path.split(".")
-        obj = self.read(".".join(parts[:-1])) if len(parts) > 1 else self._loaded().instance
+        obj = self.read(".".join(parts[:-1])) if len(parts) > 1 else self.instance
         setattr(obj, parts[-1].upper(), value)
 
     def _loaded(self) -> CompiledProgram:
@@ -220,6 +354,24 @@ class EngineBackend(PlcBackend):
         if program is None:
             _not_loaded()
         return program
+
+
+def image_signals(io: dict[str, IoPoint]) -> dict[str, tuple[bool, int, str]]:
+    """Signal name -> (in the input image?, byte offset, IEC type): the images'
+    packed layout (:mod:`runner.backends.engine.native`)."""
+    signals = {}
+    offsets = {"input": 0, "output": 0}
+    for p in io.values():
+        if p.direction in offsets:
+            signals[p.name] = (p.direction == "input", offsets[p.direction], p.type)
+            offsets[p.direction] += struct.calcsize("=" + _CODES[p.type])
+    return signals
+
+
+def _image_size(io: dict[str, IoPoint], direction: str) -> int:
+    return sum(
+        struct.calcsize("=" + _CODES[p.type]) for p in io.values() if p.direction == direction
+    )
 
 
 def _not_loaded(*_args) -> NoReturn:

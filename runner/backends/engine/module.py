@@ -46,6 +46,13 @@ class ModuleRecord:
     source: str
     origins: tuple[str | None, ...]  # the ST file:line of each line of source
     code: CodeType  # compile(source, MODULE_NAME, "exec")
+    #: the native program (runner.backends.engine.cemit): its C source, or
+    #: "" with the reason the emitter refused it
+    c_source: str = ""
+    c_refusal: str = "not compiled to C"
+    c_sites: tuple[str, ...] = ()
+    c_layout: tuple = ()
+    c_program: str = ""
 
 
 @dataclass

@@ -31,7 +31,7 @@ from runner.backends.engine.module import MODULE_NAME, IoPoint, ModuleRecord
 
 CACHE = "engine"
 MAGIC = "pickarm-engine-module"
-_FORMAT = "1"
+_FORMAT = "2"
 
 _ENGINE = Path(__file__).resolve().parent
 _CODEGEN = _ENGINE.parent.parent.parent / "codegen"
@@ -48,7 +48,7 @@ _OUTSIDE = (
 
 #: Modules of the engine that run a module but play no part in compiling it
 #: (backend.py is not one: it splits the sources into units and parses them).
-_RUNNING = frozenset({"image.py", "native.py"})
+_RUNNING = frozenset({"image.py", "native.py", "native_lib.py"})
 
 
 def cache_dir() -> Path:
@@ -112,6 +112,11 @@ def _to_payload(record: ModuleRecord) -> bytes:
             record.source,
             record.origins,
             record.code,
+            record.c_source,
+            record.c_refusal,
+            record.c_sites,
+            record.c_layout,
+            record.c_program,
         )
     )
 
@@ -128,9 +133,17 @@ def _from_payload(payload: bytes) -> ModuleRecord | None:
         fields = marshal.loads(payload)
     except (ValueError, EOFError, TypeError):
         return None
-    if not (isinstance(fields, tuple) and len(fields) == 9 and fields[0] == _FORMAT):
+    if not (isinstance(fields, tuple) and len(fields) == 14 and fields[0] == _FORMAT):
         return None
-    _, name, key, file, hand_written, io, source, origins, code = fields
+    _, name, key, file, hand_written, io, source, origins, code = fields[:9]
+    c_source, c_refusal, c_sites, c_layout, c_program = fields[9:]
+    if not (
+        _strings((c_source, c_refusal, c_program))
+        and _strings(c_sites)
+        and _layout(c_layout)
+        and bool(c_source) != bool(c_refusal)
+    ):
+        return None
     if not (
         _strings((name, key, file, source))
         and _strings(hand_written)
@@ -143,7 +156,33 @@ def _from_payload(payload: bytes) -> ModuleRecord | None:
     ):
         return None
     points = tuple(IoPoint(*p) for p in io)
-    return ModuleRecord(name, key, file, hand_written, points, source, origins, code)
+    return ModuleRecord(
+        name,
+        key,
+        file,
+        hand_written,
+        points,
+        source,
+        origins,
+        code,
+        c_source,
+        c_refusal,
+        c_sites,
+        c_layout,
+        c_program,
+    )
+
+
+def _layout(layout) -> bool:
+    """The shape of cemit.CProgram.layout: (struct name, ((field, spec), ...)) pairs."""
+    return isinstance(layout, tuple) and all(
+        isinstance(entry, tuple)
+        and len(entry) == 2
+        and isinstance(entry[0], str)
+        and isinstance(entry[1], tuple)
+        and all(isinstance(f, tuple) and len(f) == 2 and _strings(f) for f in entry[1])
+        for entry in layout
+    )
 
 
 def load(key: str) -> ModuleRecord | None:

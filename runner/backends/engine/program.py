@@ -193,6 +193,7 @@ def compile_module(
     for name in list(decls.pou_nodes):
         builder.need_pou(decls.pou(name))
     source = "\n".join(builder.out.lines) + "\n"
+    native = _native(decls, program, tables, _io_points(program))
     return ModuleRecord(
         program.name,
         key,
@@ -202,4 +203,16 @@ def compile_module(
         source,
         tuple(builder.out.origins),
         compile(source, MODULE_NAME, "exec"),
+        *native,
     )
+
+
+def _native(decls: Declarations, program: PouType, tables, io) -> tuple:
+    """The record's native part: the C program, or the emitter's refusal."""
+    from runner.backends.engine import cemit
+
+    try:
+        c = cemit.emit(decls, program, tables, io)
+    except PickarmError as exc:
+        return ("", cemit.refusal(exc), (), (), "")
+    return (c.source, "", c.sites, c.layout, c.program_struct)
