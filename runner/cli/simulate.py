@@ -49,6 +49,14 @@ def _backend_option(sub: argparse.ArgumentParser) -> None:
         default="auto",
         help="soft-PLC backend (default: auto = matiec when iec2c is found)",
     )
+    sub.add_argument(
+        "--engine-program",
+        choices=("auto", "native", "python"),
+        default=None,
+        help="the embedded engine's program: native = compiled to C with gcc, python = "
+        "the Python program (default: auto = native where gcc is found and the program "
+        "compiles, else python; or $PICKARM_ENGINE_PROGRAM)",
+    )
 
 
 def _simulate_arguments(sub: argparse.ArgumentParser) -> None:
@@ -298,6 +306,7 @@ def _options(args, sim_plan, trace: Path | None):
     return SimOptions(
         rows=args.rows,
         backend=args.backend,
+        engine_program=args.engine_program,
         faults=faults,
         trace=trace,
         reset_after_fault_s=args.reset_after,
@@ -402,7 +411,12 @@ def _run_run(args: argparse.Namespace) -> int:
     result = simulate(
         config,
         SimOptions(
-            backend=args.backend, trace=trace, progress=True, build_dir=out / "sim", can=can
+            backend=args.backend,
+            engine_program=args.engine_program,
+            trace=trace,
+            progress=True,
+            build_dir=out / "sim",
+            can=can,
         ),
         sim_plan=SimPlan.from_plan(planned),
     )

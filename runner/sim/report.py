@@ -105,6 +105,7 @@ def result_json(result) -> dict:
         moves.append(d)
     out = {
         "backend": result.backend,
+        **({"program": result.program} if result.program is not None else {}),
         "rows": result.rows,
         "scan_time_s": result.scan_time_s,
         "simulated_s": result.record.sim_time_s,
@@ -185,6 +186,12 @@ def _rows_text(result) -> str:
     return f"rows {result.rows}"
 
 
+def _program_text(result) -> str:
+    """Which program of the engine ran: its native (C) or its Python program."""
+    program = getattr(result, "program", None)
+    return f" ({program} program)" if program else ""
+
+
 def format_result(result) -> str:
     """The human-readable report of a run."""
     r, t = result.record, result.totals
@@ -192,7 +199,7 @@ def format_result(result) -> str:
     rtf = result.real_time_factor
     width = max([12] + [len(m.name) for m in result.moves])  # blended names are longer
     lines = [
-        f"backend {result.backend}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
+        f"backend {result.backend}{_program_text(result)}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
         f"{result.scan_time_s * 1e3:g} ms; {r.loop} scan loop {r.wall_s:.3f} s wall, "
         f"{rtf:.1f}x real time; whole process so far {_process_rtf(r.sim_time_s)}",
         f"{_rows_text(result)}, ended: {r.stop_reason}"

@@ -255,6 +255,8 @@ class SimOptions:
     can: CanOptions | None = None  # the PLC on a CAN bus
     drive: str = "pto"  # one of DRIVES
     io: IoSpec | None = None  # runner.io.transports.IoSpec: the plant across a network
+    #: the engine's program (runner.backends.engine.backend.PROGRAMS); None: its default
+    engine_program: str | None = None
 
 
 @dataclass
@@ -272,6 +274,8 @@ class SimResult:
     can: dict | None = None  # what the CAN link did (runner.can.link.CanLink.summary)
     motor: MotorRun | None = None  # the dynamic plant's motors, per move (motor_run)
     io: dict | None = None  # the network transport's exchanges (runner.io.remote)
+    #: which program of the engine ran the scans: "native" (C) or "python"; None for matiec
+    program: str | None = None
 
     @property
     def faulted(self) -> bool:
@@ -424,6 +428,8 @@ def simulate(
     power_up = make_plant(config, options.faults)  # a motor that cannot be modelled fails here
     if backend is None:
         backend = select_backend(options.backend)
+    if options.engine_program is not None and hasattr(backend, "choose_program"):
+        backend.choose_program(options.engine_program)
     link = None
     if options.can is not None:  # opened first: a bad interface or trace fails before the build
         # start-up: python-can, cantools and canopen load only for a run with CAN
@@ -511,6 +517,7 @@ def simulate(
         config=config,
     )
     result.can = can
+    result.program = getattr(backend, "program_kind", None) or None
     if hasattr(plant, "io_summary"):
         result.io = plant.io_summary()
     return result

@@ -144,6 +144,10 @@ class EngineBackend(PlcBackend):
         self._write: Callable[[dict[str, Value]], None] = _not_loaded
         self._read: Callable[[], dict[str, Value]] = _not_loaded
 
+    def choose_program(self, choice: str) -> None:
+        """Which program the next :meth:`load` runs (:data:`PROGRAMS`)."""
+        self.program_choice = program_choice(choice)
+
     # -- PlcBackend ------------------------------------------------------------
 
     def load(self, sources: list[Path], scan_time_s: float) -> None:

@@ -982,8 +982,8 @@ class ModuleEmitter:
         own = []
         for m in members:
             if m.section == "in_out" and not is_scalar(m.type):
-                fields.append(f"    {c_type(m.type)} *{m.key};")
-                layout.append((m.key, f"*{c_type(m.type)}"))
+                fields.append(f"    {c_decl(m.type, f'(*{m.key})')};")
+                layout.append((m.key, f"*{layout_spec(m.type)}"))
                 own.append(m)
             else:
                 fields.append(f"    {c_decl(m.type, m.key)};")
@@ -1052,7 +1052,7 @@ class ModuleEmitter:
         params = []
         for p in pou.params:
             if p.section == "in_out" and not is_scalar(p.type):
-                params.append(f"{c_type(p.type)} *v_{p.key}")
+                params.append(c_decl(p.type, f"(*v_{p.key})"))
             elif isinstance(p.type, ArrayType):
                 raise Refused(
                     f"{pou.file}: the C program does not support an array passed by value"

@@ -131,7 +131,7 @@ def mirrors(layout) -> dict[str, Any]:
             n, rest = spec[1:].split("]", 1)
             return spec_type(rest) * int(n)
         if spec.startswith("*"):
-            return ctypes.POINTER(struct_type(spec[1:]))
+            return ctypes.POINTER(spec_type(spec[1:]))
         if spec in _SCALARS:
             return _SCALARS[spec]
         return struct_type(spec)

@@ -1,0 +1,412 @@
+"""The engine's native program (the ST compiled to C, runner/backends/engine/cemit.py)
+against its Python program, scan by scan.
+
+The proof that the native program may be the engine's default: in a closed
+loop (the Python program driving the kinematic plant, the native program
+given the same inputs every scan), every output of every scan is the same
+value, and the whole instance (every FB, table and local) is the same at
+regular scans and at the end, for a full blended tray, an E-stop with its
+recovery and a following error.  Then per construct (integer wrap, float32
+rounding, division, CASE, FOR, arrays of structures), the run-time faults,
+the fallbacks (a construct the emitter refuses, no C compiler) and a corrupt
+cached library.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import pytest
+
+from codegen.errors import PickarmError
+from runner.backends.engine import EngineBackend
+from runner.backends.engine.native_lib import snapshot as native_snapshot
+from runner.backends.engine.runtime import ScanFault
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _python_snapshot():
+    spec = importlib.util.spec_from_file_location(
+        "engine_replay", REPO / "bench" / "engine_replay.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.snapshot
+
+
+python_snapshot = _python_snapshot()
+
+
+def pair(sources: list[Path], scan_s: float = 0.001) -> tuple[EngineBackend, EngineBackend]:
+    native, python = EngineBackend("native"), EngineBackend("python")
+    native.load(sources, scan_s)
+    python.load(sources, scan_s)
+    assert native.program_kind == "native" and python.program_kind == "python"
+    return native, python
+
+
+def same_instance(native: EngineBackend, python: EngineBackend) -> bool:
+    return repr(native_snapshot(native.instance)) == repr(python_snapshot(python.instance))
+
+
+def first_instance_difference(native: EngineBackend, python: EngineBackend) -> str:
+    a, b = native_snapshot(native.instance), python_snapshot(python.instance)
+    names = list(vars(type(python.instance)).get("__slots__", ()))
+    for name, x, y in zip(names, a, b):
+        if repr(x) != repr(y):
+            return f"{name}: native {str(x)[:300]} python {str(y)[:300]}"
+    return "same"
+
+
+# ---------------------------------------------------------------------------
+# The real program, closed loop
+
+
+def _sources(tmp_path: Path, config) -> list[Path]:
+    from conftest import tables_for  # noqa: PLC0415
+
+    from codegen.st.format import TABLES_FILE  # noqa: PLC0415
+    from runner.backends.base import program_sources  # noqa: PLC0415
+
+    generated = tmp_path / "generated"
+    generated.mkdir()
+    (generated / TABLES_FILE).write_text(tables_for(config), encoding="utf-8")
+    return program_sources(REPO / "plc", generated)
+
+
+def closed_loop(config, sources, rows, presses, faults=(), max_scans=200_000, every=2000):
+    """The Python program drives the plant; the native program is given the
+    same inputs.  Returns the scans run and the outputs of the last one."""
+    from runner.plant.gantry import Gantry  # noqa: PLC0415
+    from runner.plant.records import GantryParams  # noqa: PLC0415
+
+    native, python = pair(sources, config.plc.scan_time_s)
+    assert same_instance(native, python), first_instance_difference(native, python)
+    assert native.read_outputs() == python.read_outputs()
+    plant = Gantry(GantryParams.from_config(config), faults=faults, log_pulses=False)
+    operator = {"Start": False, "Stop": False, "Reset": False, "RowsRequest": rows}
+    plant_inputs = plant.initial_inputs()
+    dt = config.plc.scan_time_s
+    done_at = None
+    out: dict = {}
+    faulted = False
+    for k in range(max_scans):
+        operator.update(presses.get(k, {}))
+        values = {**plant_inputs, **operator}
+        python.write_inputs(values)
+        native.write_inputs(values)
+        python.scan()
+        native.scan()
+        out = python.read_outputs()
+        got = native.read_outputs()
+        if repr(got) != repr(out):
+            diff = {n: (got[n], out[n]) for n in out if repr(got[n]) != repr(out[n])}
+            pytest.fail(f"scan {k}: native != python (native, python): {diff}")
+        if k % every == 0 and not same_instance(native, python):
+            pytest.fail(f"scan {k}: instances differ: {first_instance_difference(native, python)}")
+        faulted = faulted or out["Fault"]
+        if out["SeqDone"] and k > max(presses) and done_at is None:
+            done_at = k
+        if done_at is not None and k >= done_at + 20:
+            break
+        plant_inputs = plant.apply(out, k * dt, dt)
+    assert same_instance(native, python), first_instance_difference(native, python)
+    assert native.scans == python.scans
+    return k + 1, out, plant, faulted
+
+
+START = {2: {"Start": True}, 4: {"Start": False}}
+
+
+@pytest.mark.slow
+def test_native_equals_python_over_a_full_blended_tray(tmp_path):
+    from codegen.config import config_with, load_config  # noqa: PLC0415
+
+    config = config_with(load_config(None), {"planning.method": "blended"})
+    scans, out, plant, faulted = closed_loop(config, _sources(tmp_path, config), 16, START)
+    assert scans > 100_000 and plant.rows_advanced == 16 and not faulted and out["SeqDone"]
+
+
+@pytest.mark.slow
+def test_native_equals_python_through_an_estop_and_its_recovery(tmp_path):
+    from codegen.config import load_config  # noqa: PLC0415
+    from runner.plant.faults import EStop  # noqa: PLC0415
+
+    config = load_config(None)
+    presses = {
+        **START,
+        5000: {"Reset": True},
+        5002: {"Reset": False},
+        5200: {"Start": True},
+        5202: {"Start": False},
+    }
+    _, out, _, faulted = closed_loop(
+        config,
+        _sources(tmp_path, config),
+        2,
+        presses,
+        faults=(EStop(3.0, release_s=3.1),),
+        max_scans=40_000,
+        every=500,
+    )
+    assert faulted and not out["Fault"]  # latched, then cleared by the Reset
+
+
+@pytest.mark.slow
+def test_native_equals_python_through_a_following_error(tmp_path):
+    from codegen.config import config_with, load_config  # noqa: PLC0415
+    from runner.plant.faults import LostPulses  # noqa: PLC0415
+
+    encoders = {"load.x.encoder_counts_per_rev": 4000, "load.y.encoder_counts_per_rev": 1000}
+    config = config_with(load_config(None), encoders)
+    presses = {**START, 3200: {"Reset": True}, 3202: {"Reset": False}}
+    presses.update({3400: {"Start": True}, 3402: {"Start": False}})
+    _, out, _, faulted = closed_loop(
+        config,
+        _sources(tmp_path, config),
+        1,
+        presses,
+        faults=(LostPulses("x", 7, 2.5),),
+        max_scans=12_000,
+        every=500,
+    )
+    assert faulted
+
+
+# ---------------------------------------------------------------------------
+# Per construct: a small program run by both, every scan compared
+
+
+CONSTRUCTS = """
+TYPE PT : STRUCT a : INT; b : REAL; f : BOOL; END_STRUCT; END_TYPE
+TYPE MODE : (M_IDLE, M_RUN, M_STOP); END_TYPE
+FUNCTION Twice : DINT
+VAR_INPUT x : DINT; END_VAR
+VAR_OUTPUT carry : BOOL; END_VAR
+Twice := x * 2;
+carry := x > 1073741823;
+END_FUNCTION
+FUNCTION SumPts : REAL
+VAR_IN_OUT pts : ARRAY[1..4] OF PT; END_VAR
+VAR i : INT; END_VAR
+FOR i := 1 TO 4 DO
+  SumPts := SumPts + pts[i].b;
+  IF pts[i].b > 100.0 THEN RETURN; END_IF;
+END_FOR;
+END_FUNCTION
+FUNCTION_BLOCK Acc
+VAR_INPUT step : INT; END_VAR
+VAR_OUTPUT total : INT; edge : BOOL; END_VAR
+VAR trig : R_TRIG; END_VAR
+total := total + step;
+trig(CLK := total > 0);
+edge := trig.Q;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR
+  k AT %IW0 : INT;
+  r AT %ID1 : REAL;
+  d AT %ID2 : DINT;
+  w8 AT %QW0 : INT;
+  q AT %QW1 : INT;
+  m AT %QW2 : INT;
+  rr AT %QD3 : REAL;
+  iv AT %QD4 : DINT;
+  cs AT %QW5 : INT;
+  carry AT %QX0.0 : BOOL;
+END_VAR
+VAR
+  s8 : SINT;
+  u16 : UINT;
+  ud : UDINT;
+  big : DINT;
+  lint_v : LINT;
+  f : REAL;
+  lr : LREAL;
+  mode : MODE;
+  pts : ARRAY[1..4] OF PT;
+  grid : ARRAY[0..2, 1..3] OF INT;
+  acc : Acc;
+  n : INT;
+  sum : REAL;
+  wd : WORD := 16#F0F0;
+END_VAR
+s8 := INT_TO_SINT(k * 3);
+u16 := INT_TO_UINT(k) - 7;
+ud := DINT_TO_UDINT(d) * 3 + 4000000000;
+big := d * 65536;
+lint_v := DINT_TO_LINT(d) * DINT_TO_LINT(d) * 1000000;
+f := r * r / 3.0 + r;
+lr := REAL_TO_LREAL(r) * 1.1;
+rr := f * 0.1 + REAL#1.0E-7;
+iv := REAL_TO_DINT(r * 10.0);
+w8 := SINT_TO_INT(s8) + UINT_TO_INT(u16 MOD 1000);
+q := k / 7;
+m := k MOD -5;
+wd := NOT wd XOR 16#00FF;
+big := Twice(x := big, carry => carry);
+CASE k MOD 4 OF
+  0: mode := M_IDLE;
+  1, 2: mode := M_RUN;
+ELSE
+  mode := M_STOP;
+END_CASE;
+CASE mode OF
+  M_RUN: cs := 10;
+  M_STOP: cs := LIMIT(-3, k, 3);
+ELSE
+  cs := MAX(k, 2);
+END_CASE;
+FOR n := 1 TO 4 DO
+  pts[n].a := pts[n].a + n * k;
+  pts[n].b := pts[n].b + INT_TO_REAL(n) * r;
+  pts[n].f := NOT pts[n].f;
+END_FOR;
+FOR n := 2 TO 0 BY -1 DO
+  grid[n, (n MOD 3) + 1] := grid[n, (n MOD 3) + 1] + k;
+END_FOR;
+sum := SumPts(pts);
+acc(step := k);
+END_PROGRAM
+"""
+
+
+def _inputs(k: int) -> dict:
+    # k, r and d sweep signs and magnitudes so that every store wraps somewhere
+    r = (k * 37 % 201 - 100) * 0.731 + (1e6 if k % 17 == 0 else 0.0)
+    return {"k": (k * 7919) % 65536 - 32768, "r": r, "d": (k * 104729) % 4294967296 - 2147483648}
+
+
+def _write_program(tmp_path: Path, text: str, name: str = "p.st") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_constructs_agree_scan_by_scan(tmp_path):
+    native, python = pair([_write_program(tmp_path, CONSTRUCTS)])
+    for k in range(400):
+        values = _inputs(k)
+        native.write_inputs(values)
+        python.write_inputs(values)
+        native.scan()
+        python.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    # the program did wrap and round: the values are not trivial
+    assert native.read("ud") != 0 and native.read("lint_v") != 0
+    assert isinstance(native.read("f"), float) and native.read("f") != 0.0
+
+
+FAULTS = """
+PROGRAM P
+VAR
+  i AT %IW0 : INT;
+  div AT %IW1 : INT;
+  out AT %QW0 : INT;
+END_VAR
+VAR
+  arr : ARRAY[1..5] OF INT;
+  n : INT;
+END_VAR
+n := n + 1;
+arr[i] := n;
+out := 100 / div;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"i": 6, "div": 1}, r"p\.st:\d+: array index 6 outside \[1\.\.5\]"),
+        ({"i": 1, "div": 0}, r"p\.st:\d+: integer division by zero"),
+    ],
+)
+def test_a_run_time_fault_is_raised_as_the_python_program_raises_it(tmp_path, values, message):
+    native, python = pair([_write_program(tmp_path, FAULTS)])
+    for b in (native, python):
+        b.write_inputs({"i": 2, "div": 5})
+        b.scan()
+        b.write_inputs(values)
+    errors = []
+    for b in (native, python):
+        with pytest.raises(ScanFault, match=message) as caught:
+            b.scan()
+        errors.append(str(caught.value))
+    assert errors[0] == errors[1]
+    assert native.scans == python.scans == 1  # the faulted scan did not count
+    assert same_instance(native, python)  # stopped at the same statement
+    for b in (native, python):  # the cause gone, the program runs on
+        b.write_inputs({"i": 3, "div": 4})
+        b.scan()
+    assert same_instance(native, python) and native.read("out") == 25
+
+
+def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
+    timers = """
+PROGRAM P
+VAR go AT %IX0.0 : BOOL; q AT %QX0.0 : BOOL; END_VAR
+VAR t : TON; END_VAR
+t(IN := go, PT := T#2ms);
+q := t.Q;
+END_PROGRAM
+"""
+    b = EngineBackend()
+    b.load([_write_program(tmp_path, timers)], 0.001)
+    assert b.program_kind == "python"
+    assert "TON" in b.native_reason or "TIME" in b.native_reason
+    for k in range(4):
+        b.write_inputs({"go": True})
+        b.scan()
+        assert b.read_outputs()["q"] == (k >= 2)
+    with pytest.raises(PickarmError, match="no native program"):
+        EngineBackend("native").load([tmp_path / "p.st"], 0.001)
+
+
+def test_without_a_c_compiler_the_python_program_runs(tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-pickarm")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # nothing built before
+    b = EngineBackend()
+    b.load([_write_program(tmp_path, FAULTS)], 0.001)
+    assert b.program_kind == "python"
+    assert "no-such-compiler-pickarm" in b.native_reason
+    b.write_inputs({"i": 1, "div": 2})
+    b.scan()
+    assert b.read_outputs()["out"] == 50
+
+
+def test_the_environment_forces_the_python_program(tmp_path, monkeypatch):
+    monkeypatch.setenv("PICKARM_ENGINE_PROGRAM", "python")
+    b = EngineBackend()
+    b.load([_write_program(tmp_path, FAULTS)], 0.001)
+    assert b.program_kind == "python"
+    monkeypatch.setenv("PICKARM_ENGINE_PROGRAM", "fast")
+    with pytest.raises(PickarmError, match="choose from auto, native, python"):
+        EngineBackend()
+
+
+def test_a_corrupt_cached_library_is_rebuilt(tmp_path, monkeypatch):
+    from runner.backends.engine import native_lib  # noqa: PLC0415
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    b = EngineBackend("native")
+    b.load([_write_program(tmp_path, FAULTS)], 0.001)
+    root = Path(os.environ["XDG_CACHE_HOME"]) / "pickarm" / native_lib.CACHE
+    (built,) = root.glob(f"*/{native_lib.LIBRARY_FILE}")
+    good = built.read_bytes()
+    # a new file in its place (this process maps the old one)
+    corrupt = built.with_name("corrupt")
+    corrupt.write_bytes(good[: len(good) // 2] + b"\0" * (len(good) - len(good) // 2))
+    os.replace(corrupt, built)
+    monkeypatch.setattr(native_lib, "_LOADED", {})  # as a new process
+    again = EngineBackend("native")
+    again.load([tmp_path / "p.st"], 0.001)
+    assert built.read_bytes() == good  # rebuilt: the same bytes as the first build
+    again.write_inputs({"i": 1, "div": 4})
+    again.scan()
+    assert again.read_outputs()["out"] == 25
