@@ -52,6 +52,7 @@ def record(trace: Path, rows: int) -> None:
     config = load_config(None)
     backend = select_backend("engine")
     assert isinstance(backend, EngineBackend)
+    backend.choose_program("python")  # what is recorded and replayed is the Python program
     scans: list[tuple[int, tuple]] = []
     sources: list[str] = []
     inputs: list[str] = []

@@ -1,5 +1,7 @@
 """``pickarm prepare``: parse the PLC program for the embedded engine, build
-the C plant and scan loop, and plan and motor-check the shipped configuration, now.
+the C plant and scan loop, plan and motor-check the shipped configuration,
+and compile the program with its tables for the engine (its native program
+built with gcc), now.
 
 blark needs seconds to parse ``plc/`` (``docs/benchmarks.md``); a run of the
 embedded engine pays that once per program text and reuses the parse cache
@@ -64,23 +66,53 @@ def _run(args: argparse.Namespace) -> int:
         f"{len(results) - hits} parsed now ({shown_path(parse.cache_dir())})\n"
     )
     sys.stdout.write(_c_library_line())
-    sys.stdout.write(_default_plan_line())
+    line, planned = _default_plan_line()
+    sys.stdout.write(line)
+    if planned is not None:
+        sys.stdout.write(_native_program_line(planned, Path(args.plc) if args.plc else PLC_DIR))
     return 0
 
 
-def _default_plan_line() -> str:
+def _default_plan_line():
     """Plan the shipped configuration and run its motor check now (numpy, the
     stepper model's C twin built with gcc and its replays: seconds, once), as
-    the first simulation would; one line saying where the verdict is kept."""
+    the first simulation would; one line saying where the verdict is kept,
+    and the plan (None when it could not be made)."""
     # start-up: the configuration and the plan cache only for this command
     from codegen.config import load_config
     from runner.sim import sim_plan
 
     try:
-        sim_plan.checked_sim_plan(load_config(None))
+        planned = sim_plan.checked_sim_plan(load_config(None))
     except PickarmError as exc:
-        return f"plan: not made ({exc}); the first run plans\n"
-    return f"plan: the shipped configuration checked ({shown_path(sim_plan.cache_dir())})\n"
+        return f"plan: not made ({exc}); the first run plans\n", None
+    line = f"plan: the shipped configuration checked ({shown_path(sim_plan.cache_dir())})\n"
+    return line, planned
+
+
+def _native_program_line(planned, plc_dir: Path) -> str:
+    """Compile the program with the shipped configuration's tables for the
+    embedded engine now, as the first ``pickarm simulate --backend engine``
+    would (its tables where that run writes them, the Python module into the
+    engine's cache, the C program built with gcc into the engine-c cache);
+    one line saying which program the engine will run, and why not native."""
+    # start-up: the engine and the simulation's paths only for this command
+    from runner.backends.engine import EngineBackend
+    from runner.sim.run import BUILD_DIR, prepare_program
+
+    try:
+        engine = EngineBackend()
+        config, sim_plan = planned[:2]
+        engine.load(
+            prepare_program(sim_plan, plc_dir, BUILD_DIR / "sim"), float(config.plc.scan_time_s)
+        )
+    except PickarmError as exc:
+        return f"engine program: not compiled ({exc}); the first run compiles it\n"
+    if engine.program_kind == "native":
+        from runner.backends.engine import native_lib
+
+        return f"engine program: native, built ({shown_path(native_lib.cache_dir())})\n"
+    return f"engine program: python ({engine.native_reason})\n"
 
 
 def _c_library_line() -> str:
@@ -98,11 +130,14 @@ def _c_library_line() -> str:
 
 PREPARE = Command(
     "prepare",
-    "parse the PLC program for the engine, build the C plant, plan the shipped configuration (make venv runs it)",
+    "parse the PLC program for the engine, build the C plant, plan the shipped configuration, "
+    "compile the engine's program (make venv runs it)",
     "Parse the hand-written ST of the PLC program with blark and store the "
     "result in the parse cache, so that the first run of the embedded engine "
     "does not wait for it, build the C plant and scan loop (runner/csim), and "
-    "plan and motor-check the shipped configuration into the plan cache; "
+    "plan and motor-check the shipped configuration into the plan cache, and "
+    "compile the program with its tables for the embedded engine (its native "
+    "program built with gcc); "
     "warm caches are only checked.",
     _arguments,
     _run,

@@ -516,7 +516,9 @@ def test_var_temp_starts_at_zero_in_every_call(tmp_path):
             0,
         )
         assert b.read("Kept") == 10 * scan - 5
-    assert "SCRATCH" not in type(b.read("C")).__slots__  # a local of the body, not instance state
+    block = type(b.read("C"))  # the Python program's class, or the native program's mirror
+    members = getattr(block, "__slots__", None) or [name for name, _ in block._fields_]
+    assert "KEPT" in members and "SCRATCH" not in members  # a local of the body, not instance state
     with pytest.raises(AttributeError):
         b.read("C.Scratch")
 

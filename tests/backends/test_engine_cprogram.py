@@ -93,7 +93,7 @@ def closed_loop(config, sources, rows, presses, faults=(), max_scans=200_000, ev
     dt = config.plc.scan_time_s
     done_at = None
     out: dict = {}
-    faulted = False
+    errors: set[int] = set()  # the ErrorIDs the run latched
     for k in range(max_scans):
         operator.update(presses.get(k, {}))
         values = {**plant_inputs, **operator}
@@ -108,7 +108,8 @@ def closed_loop(config, sources, rows, presses, faults=(), max_scans=200_000, ev
             pytest.fail(f"scan {k}: native != python (native, python): {diff}")
         if k % every == 0 and not same_instance(native, python):
             pytest.fail(f"scan {k}: instances differ: {first_instance_difference(native, python)}")
-        faulted = faulted or out["Fault"]
+        if out["Fault"]:
+            errors.add(out["ErrorID"])
         if out["SeqDone"] and k > max(presses) and done_at is None:
             done_at = k
         if done_at is not None and k >= done_at + 20:
@@ -116,7 +117,7 @@ def closed_loop(config, sources, rows, presses, faults=(), max_scans=200_000, ev
         plant_inputs = plant.apply(out, k * dt, dt)
     assert same_instance(native, python), first_instance_difference(native, python)
     assert native.scans == python.scans
-    return k + 1, out, plant, faulted
+    return k + 1, out, plant, errors
 
 
 START = {2: {"Start": True}, 4: {"Start": False}}
@@ -127,8 +128,9 @@ def test_native_equals_python_over_a_full_blended_tray(tmp_path):
     from codegen.config import config_with, load_config  # noqa: PLC0415
 
     config = config_with(load_config(None), {"planning.method": "blended"})
-    scans, out, plant, faulted = closed_loop(config, _sources(tmp_path, config), 16, START)
-    assert scans > 100_000 and plant.rows_advanced == 16 and not faulted and out["SeqDone"]
+    scans, out, plant, errors = closed_loop(config, _sources(tmp_path, config), 16, START)
+    assert 100_000 < scans < 200_000  # ended by SeqDone, not by the cap
+    assert plant.rows_advanced == 16 and not errors and not out["Fault"]
 
 
 @pytest.mark.slow
@@ -144,7 +146,7 @@ def test_native_equals_python_through_an_estop_and_its_recovery(tmp_path):
         5200: {"Start": True},
         5202: {"Start": False},
     }
-    _, out, _, faulted = closed_loop(
+    _, out, _, errors = closed_loop(
         config,
         _sources(tmp_path, config),
         2,
@@ -153,7 +155,7 @@ def test_native_equals_python_through_an_estop_and_its_recovery(tmp_path):
         max_scans=40_000,
         every=500,
     )
-    assert faulted and not out["Fault"]  # latched, then cleared by the Reset
+    assert errors == {0x1001} and not out["Fault"]  # ERR_ESTOP latched, cleared by the Reset
 
 
 @pytest.mark.slow
@@ -165,7 +167,7 @@ def test_native_equals_python_through_a_following_error(tmp_path):
     config = config_with(load_config(None), encoders)
     presses = {**START, 3200: {"Reset": True}, 3202: {"Reset": False}}
     presses.update({3400: {"Start": True}, 3402: {"Start": False}})
-    _, out, _, faulted = closed_loop(
+    _, _, _, errors = closed_loop(
         config,
         _sources(tmp_path, config),
         1,
@@ -174,7 +176,7 @@ def test_native_equals_python_through_a_following_error(tmp_path):
         max_scans=12_000,
         every=500,
     )
-    assert faulted
+    assert 0x0106 in errors  # X's following error
 
 
 # ---------------------------------------------------------------------------

@@ -40,7 +40,7 @@ HEADER = "(* engine fast-path test *)\n"
 def load(tmp_path: Path, text: str, name: str = "t.st") -> EngineBackend:
     path = tmp_path / name
     path.write_text(HEADER + text, encoding="utf-8")
-    backend = EngineBackend()
+    backend = EngineBackend("python")  # the Python program is what these forms are of
     backend.load([path], 0.001)
     return backend
 
@@ -583,7 +583,7 @@ def test_output_reader_returns_a_new_dict_each_scan(tmp_path):
 
 
 def test_an_unloaded_backend_refuses_the_image():
-    b = EngineBackend()
+    b = EngineBackend("python")
     for call in (lambda: b.write_inputs({}), b.read_outputs, b.scan):
         with pytest.raises(PickarmError, match="no program loaded"):
             call()
@@ -766,7 +766,7 @@ END_PROGRAM
 def test_same_sources_give_the_same_module(tmp_path):
     path = tmp_path / "t.st"
     path.write_text(HEADER + EXTREMES, encoding="utf-8")
-    first, second = EngineBackend(), EngineBackend()
+    first, second = EngineBackend("python"), EngineBackend("python")
     first.load([path], 0.001)
     second.load([path], 0.001)
     assert first._program.source == second._program.source

@@ -327,7 +327,7 @@ class EngineBackend(PlcBackend):
     def read(self, path: str):
         """Any variable of the program instance by dotted ST path (for tests and
         diagnostics), e.g. ``"Seq.State"``; ``[i]`` indexes from 0, not from the ST bound.
-        Of the native program, an array or structure is its ctypes mirror."""
+        Of the native program, an array is a list and a structure its ctypes mirror."""
         obj = self.instance
         for part in filter(None, path.split(".")):
             name, _, index = part.partition("[")
@@ -336,7 +336,7 @@ class EngineBackend(PlcBackend):
                 obj = obj.contents
             if index:
                 obj = obj[int(index.rstrip("]"))]
-        return obj
+        return _plain(obj)
 
     @property
     def instance(self):
@@ -358,6 +358,13 @@ class EngineBackend(PlcBackend):
         if program is None:
             _not_loaded()
         return program
+
+
+def _plain(value):
+    """An array of the native program's instance as the list the Python program holds."""
+    if isinstance(value, ctypes.Array):
+        return [_plain(v) for v in value]
+    return value
 
 
 def image_signals(io: dict[str, IoPoint]) -> dict[str, tuple[bool, int, str]]:

@@ -21,6 +21,7 @@ import contextlib
 import ctypes
 import hashlib
 import tempfile
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -52,8 +53,18 @@ _SCALARS = {
     "E": ctypes.c_int32,
 }
 
+#: ``scan`` runs the state selected last: held from the selection to the scan's end.
+_SCANNING = threading.Lock()
+
 #: Libraries loaded in this process, by path: one per program.
 _LOADED: dict[str, ctypes.CDLL] = {}
+
+
+def cache_dir() -> Path:
+    """The folder of the built programs (:mod:`codegen.cache`'s ``engine-c``)."""
+    from codegen import cache
+
+    return cache.cache_dir(CACHE)
 
 
 def library(source_path: Path) -> CLibrary:
@@ -190,8 +201,9 @@ class NativeProgram:
 
     def scan(self) -> None:
         lib = self.lib
-        lib.pk_select(self.state)
-        lib.scan()
+        with _SCANNING:  # ctypes lets go of the GIL: the selection and the scan together
+            lib.pk_select(self.state)
+            lib.scan()
         if lib.pk_faulted(self.state):
             self.raise_fault()
 
