@@ -412,3 +412,35 @@ def test_a_corrupt_cached_library_is_rebuilt(tmp_path, monkeypatch):
     again.write_inputs({"i": 1, "div": 4})
     again.scan()
     assert again.read_outputs()["out"] == 25
+
+
+# ---------------------------------------------------------------------------
+# The command line: the knob, the report, and both loops on both programs
+
+_TIMINGS = {"wall_s", "real_time_factor", "process_wall_s", "process_real_time_factor"}
+
+
+def _simulate_json(capsys, tmp_path, *extra) -> dict:
+    import json  # noqa: PLC0415
+
+    from runner.cli import main as cli  # noqa: PLC0415
+
+    argv = ["simulate", "--backend", "engine", "--json", "--rows", "2", "--build"]
+    status = cli.main([*argv, str(tmp_path / "b"), *extra])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    return json.loads(out)
+
+
+@pytest.mark.slow
+def test_the_report_says_which_program_ran_and_both_loops_agree(capsys, tmp_path):
+    native = _simulate_json(capsys, tmp_path)
+    python = _simulate_json(capsys, tmp_path, "--engine-program", "python", "--loop", "python")
+    assert (native["program"], native["loop"]) == ("native", "c")
+    assert (python["program"], python["loop"]) == ("python", "python")
+    same = {k: v for k, v in native.items() if k not in _TIMINGS | {"program", "loop"}}
+    assert same == {k: python[k] for k in same}
+    assert native["stop_reason"] == "done" and native["scans"] > 10_000
+    native_python_loop = _simulate_json(capsys, tmp_path, "--loop", "python")
+    assert native_python_loop["program"] == "native"
+    assert {k: native_python_loop[k] for k in same} == same

@@ -10,7 +10,7 @@ types wrapping after every operation as C computes in them; a REAL is a C
 ``float`` and an operation between two of them rounds at once, while one
 with an untyped real literal (a C ``double``) is computed in double and
 rounded when stored, as :mod:`.values` explains; the library is built
-without contraction or fast math (:data:`CFLAGS`).  Integer division by zero
+without contraction or fast math (:data:`.native_lib.CFLAGS`).  Integer division by zero
 and an array index out of range are run-time faults: the scan stops
 (``longjmp``) with a fault code, the site's ST file:line and the index, and
 the backend raises the ScanFault the Python engine raises
@@ -40,6 +40,7 @@ from codegen.st.format import GeneratedTables
 from runner.backends.engine.declarations import Declarations, upper_key
 from runner.backends.engine.expressions import ExpressionCompiler
 from runner.backends.engine.module import IoPoint
+from runner.backends.engine.runtime import FAULT_DIVISION, FAULT_INDEX
 from runner.backends.engine.tables import _fit, _target, table_functions
 from runner.backends.engine.types import (
     ArrayType,
@@ -60,27 +61,6 @@ from runner.backends.engine.values import (
 from runner.backends.engine.values import f32 as _f32_const
 
 BOOL = ELEMENTARY["BOOL"]
-
-#: gcc flags of the program library: IEEE semantics (no fast math, no fused
-#: multiply-add), wrapping signed arithmetic, hidden symbols but the API.
-CFLAGS = (
-    "-O2",
-    "-fPIC",
-    "-shared",
-    "-fwrapv",
-    "-ffp-contract=off",
-    "-fno-strict-aliasing",
-    "-fvisibility=hidden",
-    "-Werror=implicit-function-declaration",
-    "-Wno-unused-label",
-    "-Wno-unused-variable",
-    "-Wno-unused-but-set-variable",
-    "-Wno-unused-function",
-)
-LDFLAGS = ("-Wl,--no-undefined", "-lm")
-
-#: fault codes of the C program (``pk_fault``)
-FAULT_INDEX, FAULT_DIVISION = 1, 2
 
 #: The C type of each elementary type the emitter supports.
 C_TYPES = {
@@ -1139,12 +1119,12 @@ __attribute__((noreturn, noinline)) static void pk_fault(int code, int site, int
 }
 
 static inline int64_t pk_ix(int64_t i, int64_t lo, int64_t hi, int site) {
-    if (__builtin_expect(i < lo || i > hi, 0)) pk_fault(1, site, i);
+    if (__builtin_expect(i < lo || i > hi, 0)) pk_fault(PK_FAULT_INDEX, site, i);
     return i - lo;
 }
 
 static inline int64_t pk_div(int64_t a, int64_t b, int site) {
-    if (__builtin_expect(b == 0, 0)) pk_fault(2, site, 0);
+    if (__builtin_expect(b == 0, 0)) pk_fault(PK_FAULT_DIVISION, site, 0);
     if (b == -1) return (int64_t)(0 - (uint64_t)a);  /* INT64_MIN / -1 wraps */
     return a / b;  /* C truncates toward zero, as values.c_div */
 }
@@ -1250,7 +1230,10 @@ def emit(
     del table_bodies
     ins, outs, n_in, n_out = _image_copies(io)
     name = f"C_{program.key}"
-    head = [RUNTIME]
+    head = [
+        f"#define PK_FAULT_INDEX {FAULT_INDEX}\n#define PK_FAULT_DIVISION {FAULT_DIVISION}",
+        RUNTIME,
+    ]
     head += [f"typedef struct {n} {n};" for n in module.layout]
     head += module.types
     head += _r2i_helpers(module.r2i)

@@ -28,8 +28,25 @@ from typing import Any
 from codegen.cc import CLibrary, build_library, open_library
 from codegen.errors import PickarmError
 from runner import notice
-from runner.backends.engine.cemit import CFLAGS, FAULT_DIVISION, FAULT_INDEX, LDFLAGS
-from runner.backends.engine.runtime import ScanFault
+from runner.backends.engine.runtime import FAULT_DIVISION, FAULT_INDEX, ScanFault
+
+#: gcc flags of the program library: IEEE semantics (no fast math, no fused
+#: multiply-add), wrapping signed arithmetic, hidden symbols but the API.
+CFLAGS = (
+    "-O2",
+    "-fPIC",
+    "-shared",
+    "-fwrapv",
+    "-ffp-contract=off",
+    "-fno-strict-aliasing",
+    "-fvisibility=hidden",
+    "-Werror=implicit-function-declaration",
+    "-Wno-unused-label",
+    "-Wno-unused-variable",
+    "-Wno-unused-but-set-variable",
+    "-Wno-unused-function",
+)
+LDFLAGS = ("-Wl,--no-undefined", "-lm")
 
 CACHE = "engine-c"
 #: Bump when the build steps change meaning.

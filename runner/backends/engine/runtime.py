@@ -34,6 +34,10 @@ class ScanFault(PickarmError):
     """A run-time fault of the PLC program (the soft PLC stops), with its ST file:line."""
 
 
+#: The native program's fault codes (runner.backends.engine.cemit's ``pk_fault``).
+FAULT_INDEX, FAULT_DIVISION = 1, 2
+
+
 def _oob(index: int, lo: int, hi: int, where: str):
     raise ScanFault(f"{where}: array index {index} outside [{lo}..{hi}]")
 
