@@ -349,6 +349,51 @@ def test_a_run_time_fault_is_raised_as_the_python_program_raises_it(tmp_path, va
     assert same_instance(native, python) and native.read("out") == 25
 
 
+ORDER = """
+FUNCTION Pick : INT
+VAR_INPUT a, b : INT; END_VAR
+Pick := a - b;
+END_FUNCTION
+PROGRAM P
+VAR
+  i AT %IW0 : INT;
+  div AT %IW1 : INT;
+  which AT %IW2 : INT;
+  out AT %QW0 : INT;
+END_VAR
+VAR
+  arr : ARRAY[1..5] OF INT;
+  grid : ARRAY[1..3, 1..3] OF INT;
+END_VAR
+CASE which OF
+  0: out := arr[i] + 100 / div;
+  1: arr[i] := 100 / div;
+  2: out := Pick(100 / div, arr[i]);
+  3: out := grid[i, 10 / div];
+END_CASE;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize(
+    "which, first",
+    [(0, "array index"), (1, "division"), (2, "division"), (3, "array index")],
+)
+def test_of_two_faults_in_one_statement_the_first_python_evaluates_is_raised(
+    tmp_path, which, first
+):
+    """C leaves the order of operands, arguments and the two sides of a store
+    open; the native program sequences them as Python evaluates them."""
+    native, python = pair([_write_program(tmp_path, ORDER)])
+    errors = []
+    for b in (native, python):
+        b.write_inputs({"i": 9, "div": 0, "which": which})
+        with pytest.raises(ScanFault, match=first) as caught:
+            b.scan()
+        errors.append(str(caught.value))
+    assert errors[0] == errors[1]
+
+
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
     timers = """
 PROGRAM P

@@ -99,21 +99,21 @@ IMAGE_CODES = {
 #: The native FBs the emitter writes out, as C statements on ``{s}`` (a pointer);
 #: the same statements as stdlib.py's Python bodies.
 NATIVE_BODIES: dict[str, tuple[str, ...]] = {
-    "R_TRIG": ("{s}->Q = {s}->CLK && !{s}->M;", "{s}->M = {s}->CLK;"),
-    "F_TRIG": ("{s}->Q = !{s}->CLK && !{s}->M;", "{s}->M = !{s}->CLK;"),
-    "SR": ("{s}->Q1 = {s}->S1 || (!{s}->R && {s}->Q1);",),
-    "RS": ("{s}->Q1 = !{s}->R1 && ({s}->S || {s}->Q1);",),
+    "R_TRIG": ("{s}->m_Q = {s}->m_CLK && !{s}->m_M;", "{s}->m_M = {s}->m_CLK;"),
+    "F_TRIG": ("{s}->m_Q = !{s}->m_CLK && !{s}->m_M;", "{s}->m_M = !{s}->m_CLK;"),
+    "SR": ("{s}->m_Q1 = {s}->m_S1 || (!{s}->m_R && {s}->m_Q1);",),
+    "RS": ("{s}->m_Q1 = !{s}->m_R1 && ({s}->m_S || {s}->m_Q1);",),
     "CTU": (
-        "{{ int pk_edge = {s}->CU && !{s}->M; {s}->M = {s}->CU;",
-        "  if ({s}->R) {s}->CV = 0;",
-        "  else if (pk_edge && {s}->CV < {s}->PV) {s}->CV = (int16_t)({s}->CV + 1); }}",
-        "{s}->Q = {s}->CV >= {s}->PV;",
+        "{{ int pk_edge = {s}->m_CU && !{s}->m_M; {s}->m_M = {s}->m_CU;",
+        "  if ({s}->m_R) {s}->m_CV = 0;",
+        "  else if (pk_edge && {s}->m_CV < {s}->m_PV) {s}->m_CV = (int16_t)({s}->m_CV + 1); }}",
+        "{s}->m_Q = {s}->m_CV >= {s}->m_PV;",
     ),
     "CTD": (
-        "{{ int pk_edge = {s}->CD && !{s}->M; {s}->M = {s}->CD;",
-        "  if ({s}->LD) {s}->CV = {s}->PV;",
-        "  else if (pk_edge && {s}->CV > 0) {s}->CV = (int16_t)({s}->CV - 1); }}",
-        "{s}->Q = {s}->CV <= 0;",
+        "{{ int pk_edge = {s}->m_CD && !{s}->m_M; {s}->m_M = {s}->m_CD;",
+        "  if ({s}->m_LD) {s}->m_CV = {s}->m_PV;",
+        "  else if (pk_edge && {s}->m_CV > 0) {s}->m_CV = (int16_t)({s}->m_CV - 1); }}",
+        "{s}->m_Q = {s}->m_CV <= 0;",
     ),
 }
 
@@ -248,7 +248,7 @@ class CCompiler:
         by_ref = var.section == "in_out" and not is_scalar(var.type)
         if self.in_function or var.section == "temp":
             return f"(*v_{var.key})" if by_ref else f"v_{var.key}"
-        return f"(*s->{var.key})" if by_ref else f"s->{var.key}"
+        return f"(*s->m_{var.key})" if by_ref else f"s->m_{var.key}"
 
     # -- conversion on store ---------------------------------------------------
 
@@ -357,13 +357,13 @@ class CCompiler:
             if isinstance(element, tf.FieldSelector):
                 fkey = upper_key(element.field.name)
                 if isinstance(t, StructType) and fkey in t.fields:
-                    code, t = f"{code}.{fkey}", t.fields[fkey].type
+                    code, t = f"{code}.m_{fkey}", t.fields[fkey].type
                 elif isinstance(t, PouType) and fkey in t.vars:
                     member = t.vars[fkey]
                     if member.section == "in_out" and not is_scalar(member.type):
-                        code = f"(*{code}.{fkey})"
+                        code = f"(*{code}.m_{fkey})"
                     else:
-                        code = f"{code}.{fkey}"
+                        code = f"{code}.m_{fkey}"
                     t = member.type
                 else:
                     raise self.refuse(node, f"member {element.field.name} of {t}")
@@ -371,7 +371,13 @@ class CCompiler:
                 for sub in element.subscripts:
                     if not isinstance(t, ArrayType):
                         raise self.refuse(node, f"subscript of {t}")
-                    code = f"{code}[{self.index(sub, t, node)}]"
+                    index = self.index(sub, t, node)
+                    if has_effects(code) and has_effects(index):
+                        # the element before the index, as Python evaluates them
+                        p = self.temp()
+                        code = f"(*({{ __auto_type {p} = &({code}); &(*{p})[{index}]; }}))"
+                    else:
+                        code = f"{code}[{index}]"
                     t = t.elem
             else:
                 raise self.refuse(node, type(element).__name__)
@@ -418,6 +424,24 @@ class CCompiler:
     def _e_BinaryOperation(self, node) -> CExpr:
         op = str(node.op).upper()
         left, right = self.expr(node.left), self.expr(node.right)
+        short_circuit = op in ("AND", "OR", "&") and left.type is BOOL and right.type is BOOL
+        if not short_circuit and has_effects(left.code) and has_effects(right.code):
+            # C leaves the operands' order open: the left one first, as Python
+            n = self.temp()
+            result = self._binary(
+                node,
+                op,
+                CExpr(f"{n}_l", left.type, left.clean),
+                CExpr(f"{n}_r", right.type, right.clean),
+            )
+            code = (
+                f"({{ __auto_type {n}_l = {left.code}; __auto_type {n}_r = {right.code}; "
+                f"{result.code}; }})"
+            )
+            return CExpr(code, result.type, result.clean)
+        return self._binary(node, op, left, right)
+
+    def _binary(self, node, op: str, left: CExpr, right: CExpr) -> CExpr:
         if op in ("AND", "OR", "XOR", "&"):
             return self._logical(node, "AND" if op == "&" else op, left, right)
         if op in self._COMPARE:
@@ -491,8 +515,18 @@ class CCompiler:
             self.module.need_pou(fn)
             if function_outputs(fn):
                 raise self.refuse(node, f"a call of {fn.name} with outputs in an expression")
-            return CExpr(f"F_{key}({', '.join(self.function_args(node, fn))})", fn.return_type)
+            return CExpr(self.call_text(f"F_{key}", self.function_args(node, fn)), fn.return_type)
         return self._standard_function(node, key)
+
+    def call_text(self, function: str, args: list[str]) -> str:
+        """A call; arguments with effects evaluated first to last, as Python
+        evaluates them (C leaves their order open)."""
+        if sum(has_effects(a) for a in args) < 2:
+            return f"{function}({', '.join(args)})"
+        n = self.temp()
+        names = [f"{n}_{i}" for i in range(len(args))]
+        bound = " ".join(f"__auto_type {a} = {v};" for a, v in zip(names, args))
+        return f"({{ {bound} {function}({', '.join(names)}); }})"
 
     def function_args(self, node, fn: PouType) -> list[str]:
         params = fn.params
@@ -644,7 +678,7 @@ class CCompiler:
                 raise self.refuse(init, "structure initialiser")
             for element in init.elements:
                 fkey = upper_key(element.name)
-                self.init_into(f"{target}.{fkey}", t.fields[fkey].type, element.value)
+                self.init_into(f"{target}.m_{fkey}", t.fields[fkey].type, element.value)
             return
         if isinstance(t, PouType):
             if init is not None:
@@ -695,7 +729,13 @@ class CCompiler:
 
     def store(self, target: CExpr, value: CExpr) -> None:
         if is_scalar(target.type):
-            self.line(f"{target.code} = {self.convert(value, target.type)};")
+            text = self.convert(value, target.type)
+            if has_effects(target.code) and has_effects(text):
+                # the value before the target's indices, as Python evaluates them
+                v = self.temp()
+                self.line(f"{{ __auto_type {v} = {text}; {target.code} = {v}; }}")
+            else:
+                self.line(f"{target.code} = {text};")
         else:
             self.copy(target.code, value.code, target.type)
 
@@ -734,9 +774,9 @@ class CCompiler:
             self.line(f"{c_decl(v.type, name)};")
         assert fn.return_type is not None  # a FUNCTION returns a value
         self.line(
-            f"{c_decl(fn.return_type, result)} = F_{fn.key}("
-            + ", ".join(args + [f"&{t}" for t in temps])
-            + ");"
+            f"{c_decl(fn.return_type, result)} = "
+            + self.call_text(f"F_{fn.key}", args + [f"&{t}" for t in temps])
+            + ";"
         )
         bound = {}
         for p in call.parameters:
@@ -774,7 +814,7 @@ class CCompiler:
             self.depth -= 1
             self.line("}")
         else:
-            self.line(f"F_{key}({', '.join(self.function_args(stmt, fn))});")
+            self.line(f"{self.call_text(f'F_{key}', self.function_args(stmt, fn))};")
 
     def call_block(self, stmt, var: VarDecl) -> None:
         fb = var.type
@@ -795,11 +835,11 @@ class CCompiler:
                 continue
             value = self.expr(p.value)
             if param.section == "in_out" and not is_scalar(param.type):
-                self.line(f"{inst}.{param.key} = &({value.code});")
+                self.line(f"{inst}.m_{param.key} = &({value.code});")
             elif not is_scalar(param.type):
-                self.copy(f"{inst}.{param.key}", value.code, param.type)
+                self.copy(f"{inst}.m_{param.key}", value.code, param.type)
             else:
-                self.line(f"{inst}.{param.key} = {self.convert(value, param.type)};")
+                self.line(f"{inst}.m_{param.key} = {self.convert(value, param.type)};")
                 if param.section == "in_out":
                     copy_back.append((param, p.value))
         if fb.native:
@@ -811,14 +851,14 @@ class CCompiler:
         else:
             self.line(f"B_{fb.key}(&({inst}));")
         for param, target_node in copy_back:
-            self.store(self.target(target_node), CExpr(f"{inst}.{param.key}", param.type))
+            self.store(self.target(target_node), CExpr(f"{inst}.m_{param.key}", param.type))
         for p in stmt.parameters:
             if isinstance(p, tf.OutputParameterAssignment):
                 if p.inverted:
                     raise self.refuse(stmt, "inverted output =>")
                 if p.value is not None:
                     okey = upper_key(p.name.name)
-                    src = CExpr(f"{inst}.{okey}", fb.vars[okey].type)
+                    src = CExpr(f"{inst}.m_{okey}", fb.vars[okey].type)
                     self.store(self.target(p.value), src)
 
     def condition(self, node) -> str:
@@ -902,6 +942,12 @@ class CCompiler:
         self.line("goto pk_return;" if self.in_function else "return;")
 
 
+def has_effects(code: str) -> bool:
+    """Whether C text may fault or call a FUNCTION (whose VAR_IN_OUT may write):
+    where C leaves an order open, such operands are sequenced as Python evaluates them."""
+    return "pk_" in code or "F_" in code
+
+
 def function_outputs(fn: PouType) -> list[VarDecl]:
     """What a FUNCTION gives back beside its value (as statements.PouCompiler)."""
     return [
@@ -962,11 +1008,11 @@ class ModuleEmitter:
         own = []
         for m in members:
             if m.section == "in_out" and not is_scalar(m.type):
-                fields.append(f"    {c_decl(m.type, f'(*{m.key})')};")
+                fields.append(f"    {c_decl(m.type, f'(*m_{m.key})')};")
                 layout.append((m.key, f"*{layout_spec(m.type)}"))
                 own.append(m)
             else:
-                fields.append(f"    {c_decl(m.type, m.key)};")
+                fields.append(f"    {c_decl(m.type, 'm_' + m.key)};")
                 layout.append((m.key, layout_spec(m.type)))
         for m in own:  # what an in-out refers to until a call binds it
             fields.append(f"    {c_decl(m.type, 'pk_own_' + m.key)};")
@@ -981,11 +1027,11 @@ class ModuleEmitter:
         for m in members:
             if m.section == "in_out" and not is_scalar(m.type):
                 comp.init_into(f"s->pk_own_{m.key}", m.type, m.init)
-                comp.line(f"s->{m.key} = &s->pk_own_{m.key};")
+                comp.line(f"s->m_{m.key} = &s->pk_own_{m.key};")
             else:
                 comp.pou = self._owner.get(name)
                 comp.py = ExpressionCompiler(self.decls, comp.pou, path)
-                comp.init_into(f"s->{m.key}", m.type, m.init)
+                comp.init_into(f"s->m_{m.key}", m.type, m.init)
         comp.lines.append("}")
         self.protos.append(f"static void I_{name}({name} *s);")
         self.inits.append("\n".join(comp.lines))
@@ -1090,7 +1136,7 @@ def _table_function(module: ModuleEmitter, decls: Declarations, fn, path: str) -
         else:
             text = _int_literal(int(value))
         index = "" if index0 is None else f"[{index0}]"
-        lines.append(f"    v_{store.root.upper()}->{key}{index} = {text};")
+        lines.append(f"    v_{store.root.upper()}->m_{key}{index} = {text};")
     lines.append("    return 1;")
     module.protos.append(module.signature(pou) + ";")
     module.bodies.append(module.signature(pou) + " {\n" + "\n".join(lines) + "\n}")
@@ -1197,14 +1243,14 @@ def _image_copies(io: tuple[IoPoint, ...]) -> tuple[list[str], list[str], int, i
         key = p.name.upper()
         if p.direction == "input":
             if p.type == "BOOL":
-                ins.append(f"    st->inst.{key} = st->in[{offset}] != 0;")
+                ins.append(f"    st->inst.m_{key} = st->in[{offset}] != 0;")
             else:
-                ins.append(f"    memcpy(&st->inst.{key}, st->in + {offset}, {size});")
+                ins.append(f"    memcpy(&st->inst.m_{key}, st->in + {offset}, {size});")
         else:
             if p.type == "BOOL":
-                outs.append(f"    st->out[{offset}] = st->inst.{key} != 0;")
+                outs.append(f"    st->out[{offset}] = st->inst.m_{key} != 0;")
             else:
-                outs.append(f"    memcpy(st->out + {offset}, &st->inst.{key}, {size});")
+                outs.append(f"    memcpy(st->out + {offset}, &st->inst.m_{key}, {size});")
         offsets[p.direction] = offset + size
     return ins, outs, offsets["input"], offsets["output"]
 
@@ -1314,9 +1360,9 @@ def _initial_inputs(io: tuple[IoPoint, ...]) -> list[str]:
         size = struct.calcsize("=" + IMAGE_CODES[p.type])
         key = p.name.upper()
         if p.type == "BOOL":
-            out.append(f"    st->in[{offset}] = st->inst.{key} != 0;")
+            out.append(f"    st->in[{offset}] = st->inst.m_{key} != 0;")
         else:
-            out.append(f"    memcpy(st->in + {offset}, &st->inst.{key}, {size});")
+            out.append(f"    memcpy(st->in + {offset}, &st->inst.m_{key}, {size});")
         offset += size
     return out
 
