@@ -43,6 +43,26 @@ def _without_auto_note(err: str) -> list[str]:
     return lines[:-1]
 
 
+#: gcc's builds a fresh cache home makes, announced past a second each (the
+#: C plant and scan loop; the engine's program compiled to C)
+BUILDS = (
+    "building the C plant and scan loop with gcc",
+    "compiling the PLC program to machine code with gcc",
+)
+
+
+def _without_builds(lines: list[str]) -> list[str]:
+    """``lines`` without the announced builds (a start and a done line each)."""
+    kept = list(lines)
+    for what in BUILDS:
+        starts = [i for i, ln in enumerate(kept) if ln.startswith(f"pickarm: {what} (")]
+        if starts:
+            i = starts[0]
+            assert kept[i + 1].startswith(f"pickarm: {what}: done in "), lines
+            del kept[i : i + 2]
+    return kept
+
+
 class Terminal(io.StringIO):
     def isatty(self) -> bool:
         return True
@@ -175,12 +195,9 @@ def test_simulate_json_keeps_stdout_pure_json_while_the_notice_goes_to_stderr(
     lines, rest = said[:2], said[2:]
     assert len(lines) == 2 and START.match(lines[0]) and DONE.match(lines[1]), err
     assert DONE.match(lines[1]).group(1) == "1"  # only PA_Move2 was parsed
-    # a fresh cache home builds the C plant and scan loop too, announced the same way
-    assert rest == [] or (
-        len(rest) == 2
-        and rest[0].startswith("pickarm: building the C plant and scan loop with gcc (")
-        and rest[1].startswith("pickarm: building the C plant and scan loop with gcc: done in ")
-    ), err
+    # a fresh cache home builds the C plant and scan loop and the engine's
+    # program too, announced the same way
+    assert _without_builds(rest) == [], err
     # warm: nothing on stderr but the planner's note
     assert main(["simulate", "--backend", "engine", "--json"]) == 0
     out, err = capsys.readouterr()
@@ -196,7 +213,7 @@ def test_simulate_prints_the_same_notice_lines_without_json(
     assert main(["simulate", "--backend", "engine"]) == 0
     out, err = capsys.readouterr()
     assert out.startswith("backend engine:")
-    lines = _without_auto_note(err)
+    lines = _without_builds(_without_auto_note(err))
     assert len(lines) == 2 and START.match(lines[0]) and DONE.match(lines[1]), err
 
 
@@ -211,6 +228,7 @@ def test_prepare_fills_the_parse_cache_and_then_only_checks_it(warm_pou_entries,
         f"parse cache: {files} files, 0 already parsed, {files} parsed now ({xdg}/pickarm/blark)\n"
     )
     plans = f"plan: the shipped configuration checked ({xdg}/pickarm/plans)\n"
+    plans += f"engine program: native, built ({xdg}/pickarm/engine-c)\n"
     # built and planned for the first run
     assert out.endswith(f"C library: ready ({xdg}/pickarm/csim)\n{plans}")
     assert START.match(err.splitlines()[0]) and DONE.match(err.splitlines()[1])

@@ -189,7 +189,7 @@ def _rows_text(result) -> str:
 def _program_text(result) -> str:
     """Which program of the engine ran: its native (C) or its Python program."""
     program = getattr(result, "program", None)
-    return f" ({program} program)" if program else ""
+    return f"{program} program in the " if program else ""
 
 
 def format_result(result) -> str:
@@ -199,8 +199,8 @@ def format_result(result) -> str:
     rtf = result.real_time_factor
     width = max([12] + [len(m.name) for m in result.moves])  # blended names are longer
     lines = [
-        f"backend {result.backend}{_program_text(result)}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
-        f"{result.scan_time_s * 1e3:g} ms; {r.loop} scan loop {r.wall_s:.3f} s wall, "
+        f"backend {result.backend}: {r.sim_time_s:.3f} s simulated in {r.scans} scans of "
+        f"{result.scan_time_s * 1e3:g} ms; {_program_text(result)}{r.loop} scan loop {r.wall_s:.3f} s wall, "
         f"{rtf:.1f}x real time; whole process so far {_process_rtf(r.sim_time_s)}",
         f"{_rows_text(result)}, ended: {r.stop_reason}"
         + (
