@@ -304,6 +304,66 @@ def test_constructs_agree_scan_by_scan(tmp_path):
     assert isinstance(native.read("f"), float) and native.read("f") != 0.0
 
 
+TIMERS = """
+PROGRAM P
+VAR
+  go AT %IX0.0 : BOOL;
+  k AT %IW1 : INT;
+  q1 AT %QX0.0 : BOOL;
+  q2 AT %QX0.1 : BOOL;
+  q3 AT %QX0.2 : BOOL;
+  ms AT %QD1 : DINT;
+  sec AT %QD2 : DINT;
+END_VAR
+VAR
+  on : TON;
+  off : TOF;
+  pulse : TP;
+  t1, t2, t3 : TIME;
+  r : REAL;
+  later : BOOL;
+END_VAR
+on(IN := go, PT := T#7ms);
+off(IN := go, PT := T#4ms);
+pulse(IN := go, PT := T#3ms + T#1ms);
+q1 := on.Q;
+q2 := off.Q;
+q3 := pulse.Q;
+t1 := on.ET * 3 - T#1ms;
+t2 := t1 / 7 + DINT_TO_TIME(INT_TO_DINT(k) / 1000) + REAL_TO_TIME(INT_TO_REAL(k) * 0.0007);
+t3 := -t2 * 0.5;
+later := t2 > t1 OR t3 <= T#-1ms;
+r := TIME_TO_REAL(t2) * 1000.0;
+ms := REAL_TO_DINT(r) + TIME_TO_DINT(t3);
+sec := TIME_TO_DINT(MAX(t1, t2, T#2ms)) + TIME_TO_DINT(LIMIT(T#0ms, t3, T#5s));
+IF k = 99 THEN t3 := t1 / INT_TO_REAL(k - 99); END_IF;
+END_PROGRAM
+"""
+
+
+def test_time_and_the_timers_agree_scan_by_scan(tmp_path):
+    native, python = pair([_write_program(tmp_path, TIMERS)])
+    for k in range(300):
+        n = (k * 7919) % 20000 - 10000
+        values = {"go": (k // 11) % 3 != 0, "k": n if n != 99 else 98}
+        native.write_inputs(values)
+        python.write_inputs(values)
+        native.scan()
+        python.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    assert isinstance(native.read("t2"), tuple) and native.read("t2") == python.read("t2")
+    errors = []
+    for b in (native, python):  # TIME / 0: Python's ZeroDivisionError, at the statement's line
+        b.write_inputs({"k": 99})
+        with pytest.raises(
+            ScanFault, match=r"p\.st:\d+: run-time fault: TIME divided by zero"
+        ) as e:
+            b.scan()
+        errors.append(str(e.value))
+    assert errors[0] == errors[1] and same_instance(native, python)
+
+
 FAULTS = """
 PROGRAM P
 VAR
@@ -395,22 +455,22 @@ def test_of_two_faults_in_one_statement_the_first_python_evaluates_is_raised(
 
 
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
-    timers = """
+    wide = """
 PROGRAM P
-VAR go AT %IX0.0 : BOOL; q AT %QX0.0 : BOOL; END_VAR
-VAR t : TON; END_VAR
-t(IN := go, PT := T#2ms);
-q := t.Q;
+VAR n AT %IW0 : INT; q AT %QW0 : INT; END_VAR
+VAR big : ULINT; END_VAR
+big := big + INT_TO_ULINT(n);
+q := ULINT_TO_INT(big);
 END_PROGRAM
 """
     b = EngineBackend()
-    b.load([_write_program(tmp_path, timers)], 0.001)
+    b.load([_write_program(tmp_path, wide)], 0.001)
     assert b.program_kind == "python"
-    assert "TON" in b.native_reason or "TIME" in b.native_reason
-    for k in range(4):
-        b.write_inputs({"go": True})
+    assert "unsupported type ULINT in the C program" in b.native_reason
+    for k in range(1, 4):
+        b.write_inputs({"n": 5})
         b.scan()
-        assert b.read_outputs()["q"] == (k >= 2)
+        assert b.read_outputs()["q"] == 5 * k
     with pytest.raises(PickarmError, match="no native program"):
         EngineBackend("native").load([tmp_path / "p.st"], 0.001)
 

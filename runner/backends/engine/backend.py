@@ -190,7 +190,7 @@ class EngineBackend(PlcBackend):
 
             try:
                 lib = native_lib.load(native_lib.build(record.c_source))
-                self._native = native_lib.NativeProgram(lib, record)
+                self._native = native_lib.NativeProgram(lib, record, self._tick_ns)
             except PickarmError as exc:
                 reason = str(exc)
         if self._native is None:
@@ -361,9 +361,11 @@ class EngineBackend(PlcBackend):
 
 
 def _plain(value):
-    """An array of the native program's instance as the list the Python program holds."""
+    """An array or a TIME of the native program's instance as the Python program holds it."""
     if isinstance(value, ctypes.Array):
         return [_plain(v) for v in value]
+    if getattr(type(value), "_fields_", None) == [("s", ctypes.c_int64), ("ns", ctypes.c_int64)]:
+        return (value.s, value.ns)  # a TIME, the Python program's pair
     return value
 
 

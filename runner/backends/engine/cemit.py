@@ -17,9 +17,11 @@ the backend raises the ScanFault the Python engine raises
 (:mod:`.native_lib`).
 
 What the emitter does not support is refused with a reason
-(:class:`Refused`): TIME and the timers, 64-bit unsigned integers, arrays
-passed by value, and whatever plc/ does not use.  The engine then runs the
-Python program: that is the explicit fallback.
+(:class:`Refused`): 64-bit unsigned integers, arrays passed by value or
+returned, and whatever plc/ does not use.  The engine then runs the Python
+program: that is the explicit fallback.  TIME is matiec's IEC_TIMESPEC
+(``pk_time``) with the helpers of :mod:`.values`, and the timers read the
+engine's PLC time (``pk_now``, set before each scan).
 
 :func:`emit` returns the C source, the fault sites and the layout of the
 program's structures (what :mod:`.native_lib` mirrors with ctypes to read
@@ -40,7 +42,7 @@ from codegen.st.format import GeneratedTables
 from runner.backends.engine.declarations import Declarations, upper_key
 from runner.backends.engine.expressions import ExpressionCompiler
 from runner.backends.engine.module import IoPoint
-from runner.backends.engine.runtime import FAULT_DIVISION, FAULT_INDEX
+from runner.backends.engine.runtime import FAULT_DIVISION, FAULT_INDEX, FAULT_TIME_DIVISION
 from runner.backends.engine.tables import _fit, _target, table_functions
 from runner.backends.engine.types import (
     ArrayType,
@@ -55,12 +57,14 @@ from runner.backends.engine.values import (
     INT_LITERAL,
     REAL_LITERAL,
     Elementary,
+    duration_literal,
     holds_every_value,
     wraps_each_operation,
 )
 from runner.backends.engine.values import f32 as _f32_const
 
 BOOL = ELEMENTARY["BOOL"]
+TIME = ELEMENTARY["TIME"]
 
 #: The C type of each elementary type the emitter supports.
 C_TYPES = {
@@ -77,6 +81,7 @@ C_TYPES = {
     "DWORD": "uint32_t",
     "REAL": "float",
     "LREAL": "double",
+    "TIME": "pk_time",
 }
 
 #: struct codes of the located variables in the images (runner.backends.engine.native)
@@ -116,6 +121,48 @@ NATIVE_BODIES: dict[str, tuple[str, ...]] = {
         "{s}->m_Q = {s}->m_CV <= 0;",
     ),
 }
+
+
+_TIMER_BODIES = {
+    # stdlib._timers: TON, TOF and TP at the runtime's current time (pk_now)
+    "TON": (
+        "if ({s}->m_STATE == 0 && !{s}->m_PREV_IN && {s}->m_IN) {{",
+        "    {s}->m_STATE = 1; {s}->m_Q = 0; {s}->m_START_TIME = pk_now;",
+        "}} else if (!{s}->m_IN) {{",
+        "    {s}->m_ET = PK_TIME_ZERO; {s}->m_Q = 0; {s}->m_STATE = 0;",
+        "}} else if ({s}->m_STATE == 1) {{",
+        "    if (pk_tcmp(pk_tadd({s}->m_START_TIME, {s}->m_PT), pk_now) <= 0) {{",
+        "        {s}->m_STATE = 2; {s}->m_Q = 1; {s}->m_ET = {s}->m_PT;",
+        "    }} else {s}->m_ET = pk_tsub(pk_now, {s}->m_START_TIME);",
+        "}}",
+        "{s}->m_PREV_IN = {s}->m_IN;",
+    ),
+    "TOF": (
+        "if ({s}->m_STATE == 0 && {s}->m_PREV_IN && !{s}->m_IN) {{",
+        "    {s}->m_STATE = 1; {s}->m_START_TIME = pk_now;",
+        "}} else if ({s}->m_IN) {{",
+        "    {s}->m_ET = PK_TIME_ZERO; {s}->m_STATE = 0;",
+        "}} else if ({s}->m_STATE == 1) {{",
+        "    if (pk_tcmp(pk_tadd({s}->m_START_TIME, {s}->m_PT), pk_now) <= 0) {{",
+        "        {s}->m_STATE = 2; {s}->m_ET = {s}->m_PT;",
+        "    }} else {s}->m_ET = pk_tsub(pk_now, {s}->m_START_TIME);",
+        "}}",
+        "{s}->m_Q = {s}->m_IN || {s}->m_STATE == 1;",
+        "{s}->m_PREV_IN = {s}->m_IN;",
+    ),
+    "TP": (
+        "if ({s}->m_STATE == 0 && !{s}->m_PREV_IN && {s}->m_IN) {{",
+        "    {s}->m_STATE = 1; {s}->m_Q = 1; {s}->m_START_TIME = pk_now;",
+        "}} else if ({s}->m_STATE == 1) {{",
+        "    if (pk_tcmp(pk_tadd({s}->m_START_TIME, {s}->m_PT), pk_now) <= 0) {{",
+        "        {s}->m_STATE = 2; {s}->m_Q = 0; {s}->m_ET = {s}->m_PT;",
+        "    }} else {s}->m_ET = pk_tsub(pk_now, {s}->m_START_TIME);",
+        "}}",
+        "if ({s}->m_STATE == 2 && !{s}->m_IN) {{ {s}->m_ET = PK_TIME_ZERO; {s}->m_STATE = 0; }}",
+        "{s}->m_PREV_IN = {s}->m_IN;",
+    ),
+}
+NATIVE_BODIES.update({k: ("{{", *v, "}}") for k, v in _TIMER_BODIES.items()})
 
 
 class Refused(PickarmError):
@@ -222,6 +269,7 @@ class CCompiler:
         self.path = path
         self.py = ExpressionCompiler(module.decls, pou, path)
         self.tmp = 0
+        self.statement_where = path
         self.lines: list[str] = []
         self.depth = 1
 
@@ -261,7 +309,7 @@ class CCompiler:
         if target.kind == "bool":
             return expr.code
         if target.kind == "time":
-            raise Refused("TIME in the C program")
+            return expr.code  # TIME from TIME only (the Python compiler checked it)
         return f"(({c_type(target)})({expr.code}))"
 
     # -- expressions -------------------------------------------------------------
@@ -315,7 +363,10 @@ class CCompiler:
         return CExpr("1" if text in ("TRUE", "1") else "0", BOOL)
 
     def _e_Duration(self, node) -> CExpr:
-        raise self.refuse(node, "TIME")
+        sec, nsec = duration_literal(
+            node.negative, node.days, node.hours, node.minutes, node.seconds, node.milliseconds
+        )
+        return CExpr(f"((pk_time){{{_int_literal(sec)}, {_int_literal(nsec)}}})", TIME)
 
     def _e_ParenthesizedExpression(self, node) -> CExpr:
         inner = self.expr(node.expr)
@@ -409,6 +460,8 @@ class CCompiler:
         if op == "-":
             if not isinstance(t, Elementary):
                 raise self.refuse(node, f"- of {t}")
+            if t.kind == "time":
+                return CExpr(f"pk_tneg({inner.code})", TIME)
             if t.kind == "real":
                 return CExpr(f"(-{inner.code})", t, inner.clean)
             if t.kind == "int":
@@ -465,7 +518,7 @@ class CCompiler:
         t = self._common(node, left.type, right.type, op)
         c = self._COMPARE[op]
         if isinstance(t, Elementary) and t.kind == "time":
-            raise self.refuse(node, "TIME")
+            return CExpr(f"(pk_tcmp({left.code}, {right.code}) {c} 0)", BOOL)
         if isinstance(t, Elementary) and t.kind == "real":
             return CExpr(f"((double)({left.code}) {c} (double)({right.code}))", BOOL)
         if isinstance(t, Elementary) and t.kind in ("int", "bits"):
@@ -473,10 +526,21 @@ class CCompiler:
         return CExpr(f"({left.code} {c} {right.code})", BOOL)
 
     def _arith(self, node, op, left: CExpr, right: CExpr) -> CExpr:
-        for side in (left, right):
-            if isinstance(side.type, Elementary) and side.type.kind == "time":
-                raise self.refuse(node, "TIME arithmetic")
+        lt, rt = left.type, right.type
+        numeric = ("int", "real")
+        if lt is TIME and op in ("*", "/") and isinstance(rt, Elementary) and rt.kind in numeric:
+            if op == "*":
+                return CExpr(f"pk_tmul({left.code}, (double)({right.code}))", TIME)
+            site = self.module.site(f"{self.statement_where}: run-time fault: TIME divided by zero")
+            return CExpr(f"pk_tdiv({left.code}, (double)({right.code}), {site})", TIME)
+        if rt is TIME and op == "*" and isinstance(lt, Elementary) and lt.kind in numeric:
+            return CExpr(f"pk_tmul({right.code}, (double)({left.code}))", TIME)
         t = self._common(node, left.type, right.type, op)
+        if t.kind == "time":
+            if op in ("+", "-") and lt is TIME and rt is TIME:
+                helper = "pk_tadd" if op == "+" else "pk_tsub"
+                return CExpr(f"{helper}({left.code}, {right.code})", TIME)
+            raise self.refuse(node, f"TIME {op}")
         a, b = left.code, right.code
         if t.kind == "real":
             if op == "MOD":
@@ -568,7 +632,6 @@ class CCompiler:
 
         if key in ("MAX", "MIN"):
             t = numeric_common(self.py, node, args, key)  # type: ignore[arg-type]
-            self._no_time(node, t)
             conv = (
                 [self.convert(a, t) for a in args]
                 if t is not REAL_LITERAL
@@ -578,13 +641,20 @@ class CCompiler:
             body = [f"{ct} pk_r = {conv[0]};"]
             for c in conv[1:]:
                 cmp = "<" if key == "MAX" else ">"
-                body.append(f"{{ {ct} pk_n = {c}; pk_r = pk_r {cmp} pk_n ? pk_n : pk_r; }}")
+                test = f"pk_tcmp(pk_r, pk_n) {cmp} 0" if t is TIME else f"pk_r {cmp} pk_n"
+                body.append(f"{{ {ct} pk_n = {c}; pk_r = {test} ? pk_n : pk_r; }}")
             return CExpr(f"({{ {' '.join(body)} pk_r; }})", t)
         if key == "LIMIT":
             t = numeric_common(self.py, node, args, key)  # type: ignore[arg-type]
-            self._no_time(node, t)
             ct = "double" if t is REAL_LITERAL else c_type(t) if t is not INT_LITERAL else "int64_t"
             mn, x, mx = (self.convert(a, t) if t is not REAL_LITERAL else a.code for a in args)
+            if t is TIME:
+                return CExpr(
+                    f"({{ {ct} pk_mn = {mn}; {ct} pk_x = {x}; {ct} pk_mx = {mx}; "
+                    "pk_tcmp(pk_x, pk_mn) > 0 ? (pk_tcmp(pk_x, pk_mx) < 0 ? pk_x : pk_mx) "
+                    ": pk_mn; })",
+                    t,
+                )
             return CExpr(
                 f"({{ {ct} pk_mn = {mn}; {ct} pk_x = {x}; {ct} pk_mx = {mx}; "
                 "pk_x > pk_mn ? (pk_x < pk_mx ? pk_x : pk_mx) : pk_mn; })",
@@ -632,12 +702,21 @@ class CCompiler:
         src, dst = ELEMENTARY.get(src_name), ELEMENTARY.get(dst_name)
         if src is None or dst is None or len(args) != 1:
             raise self.refuse(node, f"conversion {key}")
-        if "time" in (src.kind, dst.kind):
-            raise self.refuse(node, "TIME")
         c_type(src), c_type(dst)  # refuses what C does not hold
         a = self.convert(args[0], src)
         sk, dk = src.kind, dst.kind
         ints = ("int", "bits")
+        if sk == "time" and dk in ints:
+            return CExpr(f"(({c_type(dst)})({a}).s)", dst)  # matiec: tv_sec
+        if sk == "time" and dk == "real":
+            text = f"pk_t2r({a})"
+            return CExpr(f"((float){text})" if dst.bits == 32 else text, dst)
+        if sk in ints and dk == "time":
+            return CExpr(f"((pk_time){{(int64_t)({a}), 0}})", TIME)  # matiec: whole seconds
+        if sk == "real" and dk == "time":
+            return CExpr(f"pk_r2t((double)({a}))", TIME)
+        if "time" in (sk, dk):
+            raise self.refuse(node, f"conversion {key}")
         if (sk in ints and dk in ints) or (sk == "bool" and dk in ints):
             if holds_every_value(dst, src):
                 return CExpr(f"(({c_type(dst)})({a}))", dst)
@@ -665,7 +744,7 @@ class CCompiler:
     def init_code(self, t: Type, init) -> str:
         """C expression of a scalar's initial value."""
         if init is None:
-            return "0"
+            return "PK_TIME_ZERO" if t is TIME else "0"
         return self.convert(self.expr(init), t)
 
     def init_into(self, target: str, t: Type, init) -> None:
@@ -715,6 +794,8 @@ class CCompiler:
             method = getattr(self, f"_s_{type(stmt).__name__}", None)
             if method is None:
                 raise self.refuse(stmt, type(stmt).__name__)
+            # a Python error of the statement is reported at its line (EngineBackend.raise_fault)
+            self.statement_where = self.where(stmt)
             method(stmt)
 
     def block(self, stmts) -> None:
@@ -1180,6 +1261,52 @@ static inline int64_t pk_mod(int64_t a, int64_t b) {
     return a % b;  /* the sign of a, as values.c_mod */
 }
 
+/* TIME as matiec's IEC_TIMESPEC, with values.py's helpers */
+typedef struct { int64_t s; int64_t ns; } pk_time;
+#define PK_NS INT64_C(1000000000)
+#define PK_TIME_ZERO ((pk_time){0, 0})
+static pk_time pk_now;
+
+static inline pk_time pk_tnorm(int64_t s, int64_t ns) {
+    if (ns < -PK_NS || (s > 0 && ns < 0)) { s -= 1; ns += PK_NS; }
+    if (ns > PK_NS || (s < 0 && ns > 0)) { s += 1; ns -= PK_NS; }
+    return (pk_time){s, ns};
+}
+static inline pk_time pk_tadd(pk_time a, pk_time b) { return pk_tnorm(a.s + b.s, a.ns + b.ns); }
+static inline pk_time pk_tsub(pk_time a, pk_time b) { return pk_tnorm(a.s - b.s, a.ns - b.ns); }
+static inline int64_t pk_tcmp(pk_time a, pk_time b) { return a.s == b.s ? a.ns - b.ns : a.s - b.s; }
+static inline pk_time pk_tneg(pk_time a) { return (pk_time){-a.s, -a.ns}; }
+"""
+
+
+RUNTIME_AFTER = r"""
+/* values.c_trunc to 32 bits */
+static inline int64_t pk_trunc32(double x) {
+    if (x != x || !(x >= -2147483648.0 && x < 2147483648.0)) return INT32_MIN;
+    return (int64_t)x;
+}
+static pk_time pk_tmul(pk_time a, double k) {
+    double s_f = (double)a.s * k;
+    int64_t s = pk_trunc(s_f);
+    int64_t n = pk_trunc32((double)a.ns * k);
+    int64_t quot = n / PK_NS;
+    int64_t rem = n - quot * PK_NS;
+    return pk_tnorm(s + quot, pk_trunc((double)rem + (s_f - (double)s) * 1e9));
+}
+static pk_time pk_tdiv(pk_time a, double k, int site) {
+    if (k == 0.0) pk_fault(PK_FAULT_TIME_DIVISION, site, 0);
+    double s_f = (double)a.s / k;
+    int64_t s = pk_trunc(s_f);
+    return pk_tnorm(s, pk_trunc((double)a.ns / k + (s_f - (double)s) * 1e9));
+}
+static inline double pk_t2r(pk_time t) { return (double)t.s + (double)t.ns / 1e9; }
+static inline pk_time pk_r2t(double x) {
+    int64_t sec = pk_trunc(x);
+    return (pk_time){sec, pk_trunc((x - (double)pk_trunc(x)) * 1e9)};
+}
+"""
+
+RUNTIME_REST = r"""
 static inline int64_t pk_abs(int64_t a) { return a < 0 ? (int64_t)(0 - (uint64_t)a) : a; }
 
 /* values.c_trunc: truncation toward zero; NaN and values beyond int64 give INT64_MIN */
@@ -1277,8 +1404,11 @@ def emit(
     ins, outs, n_in, n_out = _image_copies(io)
     name = f"C_{program.key}"
     head = [
-        f"#define PK_FAULT_INDEX {FAULT_INDEX}\n#define PK_FAULT_DIVISION {FAULT_DIVISION}",
+        f"#define PK_FAULT_INDEX {FAULT_INDEX}\n#define PK_FAULT_DIVISION {FAULT_DIVISION}\n"
+        f"#define PK_FAULT_TIME_DIVISION {FAULT_TIME_DIVISION}",
         RUNTIME,
+        RUNTIME_REST,
+        RUNTIME_AFTER,
     ]
     head += [f"typedef struct {n} {n};" for n in module.layout]
     head += module.types
@@ -1290,6 +1420,7 @@ struct pk_state {{
     uint8_t in[{max(1, n_in)}];
     uint8_t out[{max(1, n_out)}];
     int64_t scans;
+    int64_t tick_ns;
     int fault, site;
     int64_t index;
 }};
@@ -1317,6 +1448,7 @@ PK_API void *pk_instance(pk_state *st) {{ return &st->inst; }}
 PK_API void *pk_inputs(pk_state *st) {{ return st->in; }}
 PK_API void *pk_outputs(pk_state *st) {{ return st->out; }}
 PK_API int64_t pk_scans(pk_state *st) {{ return st->scans; }}
+PK_API void pk_set_tick(pk_state *st, int64_t tick_ns) {{ st->tick_ns = tick_ns; }}
 PK_API void pk_set_scans(pk_state *st, int64_t n) {{ st->scans = n; }}
 PK_API int pk_faulted(pk_state *st) {{ return st->fault; }}
 PK_API int pk_fault_of(pk_state *st, int64_t *index) {{
@@ -1341,6 +1473,8 @@ PK_API void scan(void) {{
         return;
     }}
     pk_read_inputs(st);
+    int64_t ns = st->scans * st->tick_ns;  /* values.time_from_ns */
+    pk_now = (pk_time){{ns / PK_NS, ns % PK_NS}};
     B_{program.key}(&st->inst);
     pk_write_outputs(st);
     st->scans++;

@@ -28,7 +28,12 @@ from typing import Any
 from codegen.cc import CLibrary, build_library, open_library
 from codegen.errors import PickarmError
 from runner import notice
-from runner.backends.engine.runtime import FAULT_DIVISION, FAULT_INDEX, ScanFault
+from runner.backends.engine.runtime import (
+    FAULT_DIVISION,
+    FAULT_INDEX,
+    FAULT_TIME_DIVISION,
+    ScanFault,
+)
 
 #: gcc flags of the program library: IEEE semantics (no fast math, no fused
 #: multiply-add), wrapping signed arithmetic, hidden symbols but the API.
@@ -69,6 +74,15 @@ _SCALARS = {
     "LREAL": ctypes.c_double,
     "E": ctypes.c_int32,
 }
+
+
+class PkTime(ctypes.Structure):
+    """cemit's ``pk_time``: a TIME as matiec's IEC_TIMESPEC (the Python program's pair)."""
+
+    _fields_ = [("s", ctypes.c_int64), ("ns", ctypes.c_int64)]
+
+
+_SCALARS["TIME"] = PkTime
 
 #: ``scan`` runs the state selected last: held from the selection to the scan's end.
 _SCANNING = threading.Lock()
@@ -138,6 +152,7 @@ def load(path: Path) -> ctypes.CDLL:
         ("pk_fault_kind", ctypes.c_int, [p]),
         ("pk_fault_of", ctypes.c_int, [p, ctypes.POINTER(ctypes.c_int64)]),
         ("pk_sizeof_instance", ctypes.c_size_t, []),
+        ("pk_set_tick", None, [p, ctypes.c_int64]),
         ("pk_write_outputs", None, [p]),
         ("pk_read_inputs", None, [p]),
         ("scan", None, []),
@@ -182,6 +197,8 @@ def snapshot(obj) -> Any:
     reference followed, its own storage left out)."""
     if isinstance(obj, ctypes.Array):
         return tuple(snapshot(v) for v in obj)
+    if isinstance(obj, PkTime):
+        return (obj.s, obj.ns)
     if isinstance(obj, ctypes.Structure):
         values = []
         for name, _ in obj._fields_:  # type: ignore[misc]
@@ -198,7 +215,7 @@ def snapshot(obj) -> Any:
 class NativeProgram:
     """One state of the program's library: what the backend runs in native mode."""
 
-    def __init__(self, lib: ctypes.CDLL, record) -> None:
+    def __init__(self, lib: ctypes.CDLL, record, tick_ns: int) -> None:
         self.lib = lib
         self.sites: tuple[str, ...] = record.c_sites
         self.state = lib.pk_new()
@@ -209,6 +226,7 @@ class NativeProgram:
         if ctypes.sizeof(program) != lib.pk_sizeof_instance():
             raise PickarmError("engine: the native program's layout disagrees with its mirror")
         self.instance = program.from_address(lib.pk_instance(self.state))
+        lib.pk_set_tick(self.state, tick_ns)
         self.inputs = lib.pk_inputs(self.state)
         self.outputs = lib.pk_outputs(self.state)
         self.scan_address = ctypes.cast(lib.scan, ctypes.c_void_p).value
@@ -245,7 +263,7 @@ class NativeProgram:
         message = self.sites[site]
         if kind == FAULT_INDEX:
             raise ScanFault(message.format(index=index.value))
-        if kind == FAULT_DIVISION:
+        if kind in (FAULT_DIVISION, FAULT_TIME_DIVISION):
             raise ScanFault(message)
         raise ScanFault(f"{message} (fault {kind})")  # pragma: no cover - no other kind
 

@@ -35,7 +35,7 @@ class ScanFault(PickarmError):
 
 
 #: The native program's fault codes (runner.backends.engine.cemit's ``pk_fault``).
-FAULT_INDEX, FAULT_DIVISION = 1, 2
+FAULT_INDEX, FAULT_DIVISION, FAULT_TIME_DIVISION = 1, 2, 3
 
 
 def _oob(index: int, lo: int, hi: int, where: str):
