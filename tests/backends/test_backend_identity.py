@@ -10,6 +10,9 @@ the assertion names the scan, the signal and both values.
 Besides the scripted plant scenarios, seeded random inputs drive paths no
 plant would take (counters jumping, safety inputs dropping at random).
 
+The engine runs its native program (its ST compiled to C) unless told
+otherwise; the fixture programs run on both of its programs.
+
 Needs matiec (the ``matiec`` fixture) and the engine (runner.backends.engine); skips
 with the reason otherwise.
 """
@@ -142,14 +145,26 @@ def random_inputs(seed: int, scans: int) -> list[Inputs]:
     return sequence
 
 
+#: The engine's two programs (runner/backends/engine: native = compiled to C, the default)
+PROGRAMS = ["native", "python"]
+
+
+def _engine(engine_class, program: str):
+    engine = engine_class(program)
+    assert engine.program_choice == program
+    return engine
+
+
+@pytest.mark.parametrize("program", PROGRAMS)
 @pytest.mark.parametrize("seed", [1, 2])
 @pytest.mark.slow
-def test_fixture_program_identical(matiec, engine_class, cache, seed):
+def test_fixture_program_identical(matiec, engine_class, cache, seed, program):
     inputs = random_inputs(seed, 3000)
     compiled = MatiecBackend(matiec, cache=cache)
     compiled.load(FIXTURE_SOURCES, SCAN_S)
-    engine = engine_class()
+    engine = _engine(engine_class, program)
     engine.load(FIXTURE_SOURCES, SCAN_S)
+    assert engine.program_kind == program
     assert (
         first_difference(-1, compiled.read_outputs(), engine.read_outputs(), output_types(compiled))
         is None
@@ -159,8 +174,9 @@ def test_fixture_program_identical(matiec, engine_class, cache, seed):
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
 
 
+@pytest.mark.parametrize("program", PROGRAMS)
 @pytest.mark.slow
-def test_semantics_program_identical(matiec, engine_class, cache):
+def test_semantics_program_identical(matiec, engine_class, cache, program):
     rng = random.Random(5)
     inputs, go = [], False
     for _ in range(400):
@@ -176,16 +192,18 @@ def test_semantics_program_identical(matiec, engine_class, cache):
     sources = [FIXTURES / "matiec_semantics.st"]
     compiled = MatiecBackend(matiec, cache=cache)
     compiled.load(sources, SCAN_S)
-    engine = engine_class()
+    engine = _engine(engine_class, program)
     engine.load(sources, SCAN_S)
+    assert engine.program_kind == program
     reference = replay(compiled, inputs)
     assert {o["Fe"] for o in reference} == {False, True}
     assert len({o["Tms"] for o in reference}) > 1  # TP's elapsed time moved
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
 
 
+@pytest.mark.parametrize("program", PROGRAMS)
 @pytest.mark.slow
-def test_structures_enumerations_and_var_temp_identical(matiec, engine_class, cache):
+def test_structures_enumerations_and_var_temp_identical(matiec, engine_class, cache, program):
     """The constructs of plc/'s state machines and interfaces
     (tests/fixtures/matiec_structs.st): the counter creeps, resets and jumps past
     the fault threshold, so every state and both directions run."""
@@ -200,8 +218,9 @@ def test_structures_enumerations_and_var_temp_identical(matiec, engine_class, ca
     sources = [FIXTURES / "matiec_structs.st"]
     compiled = MatiecBackend(matiec, cache=cache)
     compiled.load(sources, SCAN_S)
-    engine = engine_class()
+    engine = _engine(engine_class, program)
     engine.load(sources, SCAN_S)
+    assert engine.program_kind == program
     reference = replay(compiled, inputs)
     assert {o["Code"] for o in reference} == {0, 10, 20, 90}  # every state
     # what a call left in its VAR_TEMP is gone at the next, in the FBs and the PROGRAM
