@@ -58,7 +58,6 @@ from runner.backends.engine.values import (
     REAL_LITERAL,
     Elementary,
     duration_literal,
-    holds_every_value,
     wraps_each_operation,
 )
 from runner.backends.engine.values import f32 as _f32_const
@@ -718,9 +717,7 @@ class CCompiler:
         if "time" in (sk, dk):
             raise self.refuse(node, f"conversion {key}")
         if (sk in ints and dk in ints) or (sk == "bool" and dk in ints):
-            if holds_every_value(dst, src):
-                return CExpr(f"(({c_type(dst)})({a}))", dst)
-            return CExpr(f"(({c_type(dst)})({a}))", dst)
+            return CExpr(f"(({c_type(dst)})({a}))", dst)  # a wrap where dst is narrower
         if sk in ints and dk == "bool":
             return CExpr(f"(({a}) != 0)", BOOL)
         if sk in ints + ("bool",) and dk == "real":
@@ -1061,6 +1058,8 @@ class ModuleEmitter:
     sites: list[str] = field(default_factory=list)
     done: set[str] = field(default_factory=set)
     r2i: set[tuple[int, bool]] = field(default_factory=set)
+    #: the FB or PROGRAM of each C_<NAME> struct (its initial values may name its constants)
+    _owner: dict[str, PouType] = field(default_factory=dict)
 
     def site(self, message: str) -> int:
         self.sites.append(message)
@@ -1078,13 +1077,14 @@ class ModuleEmitter:
             self.done.add(name)
             for m in t.fields.values():
                 self.need_type(m.type)
-            self._struct(name, list(t.fields.values()), StructType, t.name)
+            self._struct(name, list(t.fields.values()), t.name)
         elif isinstance(t, PouType):
             self.need_pou(t)
         elif isinstance(t, Elementary):
             c_type(t)
 
-    def _struct(self, name: str, members: list[VarDecl], kind, path: str) -> None:
+    def _struct(self, name: str, members: list[VarDecl], path: str) -> None:
+        """The C struct of a STRUCT, FB or PROGRAM (``name``), its layout and its initialiser."""
         fields, layout = [], []
         own = []
         for m in members:
@@ -1117,8 +1117,6 @@ class ModuleEmitter:
         self.protos.append(f"static void I_{name}({name} *s);")
         self.inits.append("\n".join(comp.lines))
 
-    _owner: dict[str, PouType] = field(default_factory=dict)
-
     def need_pou(self, pou: PouType) -> None:
         key = f"P_{pou.key}"
         if key in self.done:
@@ -1127,7 +1125,7 @@ class ModuleEmitter:
         if pou.native and pou.kind == "FUNCTION_BLOCK":
             if pou.key not in NATIVE_BODIES:
                 raise Refused(f"the C program does not support the standard block {pou.name}")
-            self._struct(f"C_{pou.key}", list(pou.vars.values()), PouType, pou.file)
+            self._struct(f"C_{pou.key}", list(pou.vars.values()), pou.file)
             return
         for var in pou.vars.values():
             self.need_type(var.type)
@@ -1139,7 +1137,7 @@ class ModuleEmitter:
             self._function(pou)
         else:
             self._owner[f"C_{pou.key}"] = pou
-            self._struct(f"C_{pou.key}", _members(pou), PouType, pou.file)
+            self._struct(f"C_{pou.key}", _members(pou), pou.file)
             self._body(pou)
 
     def _body(self, pou: PouType) -> None:
@@ -1396,11 +1394,9 @@ def emit(
             for _, tname in fn.in_out:
                 module.need_type(decls.named_type(tname, path))
     module.need_pou(program)
-    table_bodies: list[str] = []
     for path, generated in tables:
         for fn in table_functions(generated):
             _table_function(module, decls, fn, path)
-    del table_bodies
     ins, outs, n_in, n_out = _image_copies(io)
     name = f"C_{program.key}"
     head = [
