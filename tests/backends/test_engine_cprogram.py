@@ -1,0 +1,551 @@
+"""The engine's native program (the ST compiled to C, runner/backends/engine/cemit.py)
+against its Python program, scan by scan.
+
+The proof that the native program may be the engine's default: in a closed
+loop (the Python program driving the kinematic plant, the native program
+given the same inputs every scan), every output of every scan is the same
+value, and the whole instance (every FB, table and local) is the same at
+regular scans and at the end, for a full blended tray, an E-stop with its
+recovery and a following error.  Then per construct (integer wrap, float32
+rounding, division, CASE, FOR, arrays of structures), the run-time faults,
+the fallbacks (a construct the emitter refuses, no C compiler) and a corrupt
+cached library.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import pytest
+
+from codegen.errors import PickarmError
+from runner.backends.engine import EngineBackend
+from runner.backends.engine.native_lib import snapshot as native_snapshot
+from runner.backends.engine.runtime import ScanFault
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _python_snapshot():
+    spec = importlib.util.spec_from_file_location(
+        "engine_replay", REPO / "bench" / "engine_replay.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.snapshot
+
+
+python_snapshot = _python_snapshot()
+
+
+def pair(sources: list[Path], scan_s: float = 0.001) -> tuple[EngineBackend, EngineBackend]:
+    native, python = EngineBackend("native"), EngineBackend("python")
+    native.load(sources, scan_s)
+    python.load(sources, scan_s)
+    assert native.program_kind == "native" and python.program_kind == "python"
+    return native, python
+
+
+def same_instance(native: EngineBackend, python: EngineBackend) -> bool:
+    return repr(native_snapshot(native.instance)) == repr(python_snapshot(python.instance))
+
+
+def first_instance_difference(native: EngineBackend, python: EngineBackend) -> str:
+    a, b = native_snapshot(native.instance), python_snapshot(python.instance)
+    names = list(vars(type(python.instance)).get("__slots__", ()))
+    for name, x, y in zip(names, a, b):
+        if repr(x) != repr(y):
+            return f"{name}: native {str(x)[:300]} python {str(y)[:300]}"
+    return "same"
+
+
+# ---------------------------------------------------------------------------
+# The real program, closed loop
+
+
+def _sources(tmp_path: Path, config) -> list[Path]:
+    from conftest import tables_for  # noqa: PLC0415
+
+    from codegen.st.format import TABLES_FILE  # noqa: PLC0415
+    from runner.backends.base import program_sources  # noqa: PLC0415
+
+    generated = tmp_path / "generated"
+    generated.mkdir()
+    (generated / TABLES_FILE).write_text(tables_for(config), encoding="utf-8")
+    return program_sources(REPO / "plc", generated)
+
+
+def closed_loop(config, sources, rows, presses, faults=(), max_scans=200_000, every=2000):
+    """The Python program drives the plant; the native program is given the
+    same inputs.  Returns the scans run and the outputs of the last one."""
+    from runner.plant.gantry import Gantry  # noqa: PLC0415
+    from runner.plant.records import GantryParams  # noqa: PLC0415
+
+    native, python = pair(sources, config.plc.scan_time_s)
+    assert same_instance(native, python), first_instance_difference(native, python)
+    assert native.read_outputs() == python.read_outputs()
+    plant = Gantry(GantryParams.from_config(config), faults=faults, log_pulses=False)
+    operator = {"Start": False, "Stop": False, "Reset": False, "RowsRequest": rows}
+    plant_inputs = plant.initial_inputs()
+    dt = config.plc.scan_time_s
+    done_at = None
+    out: dict = {}
+    errors: set[int] = set()  # the ErrorIDs the run latched
+    for k in range(max_scans):
+        operator.update(presses.get(k, {}))
+        values = {**plant_inputs, **operator}
+        python.write_inputs(values)
+        native.write_inputs(values)
+        python.scan()
+        native.scan()
+        out = python.read_outputs()
+        got = native.read_outputs()
+        if repr(got) != repr(out):
+            diff = {n: (got[n], out[n]) for n in out if repr(got[n]) != repr(out[n])}
+            pytest.fail(f"scan {k}: native != python (native, python): {diff}")
+        if k % every == 0 and not same_instance(native, python):
+            pytest.fail(f"scan {k}: instances differ: {first_instance_difference(native, python)}")
+        if out["Fault"]:
+            errors.add(out["ErrorID"])
+        if out["SeqDone"] and k > max(presses) and done_at is None:
+            done_at = k
+        if done_at is not None and k >= done_at + 20:
+            break
+        plant_inputs = plant.apply(out, k * dt, dt)
+    assert same_instance(native, python), first_instance_difference(native, python)
+    assert native.scans == python.scans
+    return k + 1, out, plant, errors
+
+
+START = {2: {"Start": True}, 4: {"Start": False}}
+
+
+@pytest.mark.slow
+def test_native_equals_python_over_a_full_blended_tray(tmp_path):
+    from codegen.config import config_with, load_config  # noqa: PLC0415
+
+    config = config_with(load_config(None), {"planning.method": "blended"})
+    scans, out, plant, errors = closed_loop(config, _sources(tmp_path, config), 16, START)
+    assert 100_000 < scans < 200_000  # ended by SeqDone, not by the cap
+    assert plant.rows_advanced == 16 and not errors and not out["Fault"]
+
+
+@pytest.mark.slow
+def test_native_equals_python_through_an_estop_and_its_recovery(tmp_path):
+    from codegen.config import load_config  # noqa: PLC0415
+    from runner.plant.faults import EStop  # noqa: PLC0415
+
+    config = load_config(None)
+    presses = {
+        **START,
+        5000: {"Reset": True},
+        5002: {"Reset": False},
+        5200: {"Start": True},
+        5202: {"Start": False},
+    }
+    _, out, _, errors = closed_loop(
+        config,
+        _sources(tmp_path, config),
+        2,
+        presses,
+        faults=(EStop(3.0, release_s=3.1),),
+        max_scans=40_000,
+        every=500,
+    )
+    assert errors == {0x1001} and not out["Fault"]  # ERR_ESTOP latched, cleared by the Reset
+
+
+@pytest.mark.slow
+def test_native_equals_python_through_a_following_error(tmp_path):
+    from codegen.config import config_with, load_config  # noqa: PLC0415
+    from runner.plant.faults import LostPulses  # noqa: PLC0415
+
+    encoders = {"load.x.encoder_counts_per_rev": 4000, "load.y.encoder_counts_per_rev": 1000}
+    config = config_with(load_config(None), encoders)
+    presses = {**START, 3200: {"Reset": True}, 3202: {"Reset": False}}
+    presses.update({3400: {"Start": True}, 3402: {"Start": False}})
+    _, _, _, errors = closed_loop(
+        config,
+        _sources(tmp_path, config),
+        1,
+        presses,
+        faults=(LostPulses("x", 7, 2.5),),
+        max_scans=12_000,
+        every=500,
+    )
+    assert 0x0106 in errors  # X's following error
+
+
+# ---------------------------------------------------------------------------
+# Per construct: a small program run by both, every scan compared
+
+
+CONSTRUCTS = """
+TYPE PT : STRUCT a : INT; b : REAL; f : BOOL; END_STRUCT; END_TYPE
+TYPE MODE : (M_IDLE, M_RUN, M_STOP); END_TYPE
+FUNCTION Twice : DINT
+VAR_INPUT x : DINT; END_VAR
+VAR_OUTPUT carry : BOOL; END_VAR
+Twice := x * 2;
+carry := x > 1073741823;
+END_FUNCTION
+FUNCTION SumPts : REAL
+VAR_IN_OUT pts : ARRAY[1..4] OF PT; END_VAR
+VAR i : INT; END_VAR
+FOR i := 1 TO 4 DO
+  SumPts := SumPts + pts[i].b;
+  IF pts[i].b > 100.0 THEN RETURN; END_IF;
+END_FOR;
+END_FUNCTION
+FUNCTION_BLOCK Acc
+VAR_INPUT step : INT; END_VAR
+VAR_OUTPUT total : INT; edge : BOOL; END_VAR
+VAR trig : R_TRIG; END_VAR
+total := total + step;
+trig(CLK := total > 0);
+edge := trig.Q;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR
+  k AT %IW0 : INT;
+  r AT %ID1 : REAL;
+  d AT %ID2 : DINT;
+  w8 AT %QW0 : INT;
+  q AT %QW1 : INT;
+  m AT %QW2 : INT;
+  rr AT %QD3 : REAL;
+  iv AT %QD4 : DINT;
+  cs AT %QW5 : INT;
+  carry AT %QX0.0 : BOOL;
+END_VAR
+VAR
+  s8 : SINT;
+  u16 : UINT;
+  ud : UDINT;
+  big : DINT;
+  lint_v : LINT;
+  f : REAL;
+  lr : LREAL;
+  mode : MODE;
+  pts : ARRAY[1..4] OF PT;
+  grid : ARRAY[0..2, 1..3] OF INT;
+  acc : Acc;
+  n : INT;
+  sum : REAL;
+  wd : WORD := 16#F0F0;
+END_VAR
+s8 := INT_TO_SINT(k * 3);
+u16 := INT_TO_UINT(k) - 7;
+ud := DINT_TO_UDINT(d) * 3 + 4000000000;
+big := d * 65536;
+lint_v := DINT_TO_LINT(d) * DINT_TO_LINT(d) * 1000000;
+f := r * r / 3.0 + r;
+lr := REAL_TO_LREAL(r) * 1.1;
+rr := f * 0.1 + REAL#1.0E-7;
+iv := REAL_TO_DINT(r * 10.0);
+w8 := SINT_TO_INT(s8) + UINT_TO_INT(u16 MOD 1000);
+q := k / 7;
+m := k MOD -5;
+wd := NOT wd XOR 16#00FF;
+big := Twice(x := big, carry => carry);
+CASE k MOD 4 OF
+  0: mode := M_IDLE;
+  1, 2: mode := M_RUN;
+ELSE
+  mode := M_STOP;
+END_CASE;
+CASE mode OF
+  M_RUN: cs := 10;
+  M_STOP: cs := LIMIT(-3, k, 3);
+ELSE
+  cs := MAX(k, 2);
+END_CASE;
+FOR n := 1 TO 4 DO
+  pts[n].a := pts[n].a + n * k;
+  pts[n].b := pts[n].b + INT_TO_REAL(n) * r;
+  pts[n].f := NOT pts[n].f;
+END_FOR;
+FOR n := 2 TO 0 BY -1 DO
+  grid[n, (n MOD 3) + 1] := grid[n, (n MOD 3) + 1] + k;
+END_FOR;
+sum := SumPts(pts);
+acc(step := k);
+END_PROGRAM
+"""
+
+
+def _inputs(k: int) -> dict:
+    # k, r and d sweep signs and magnitudes so that every store wraps somewhere
+    r = (k * 37 % 201 - 100) * 0.731 + (1e6 if k % 17 == 0 else 0.0)
+    return {"k": (k * 7919) % 65536 - 32768, "r": r, "d": (k * 104729) % 4294967296 - 2147483648}
+
+
+def _write_program(tmp_path: Path, text: str, name: str = "p.st") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_constructs_agree_scan_by_scan(tmp_path):
+    native, python = pair([_write_program(tmp_path, CONSTRUCTS)])
+    for k in range(400):
+        values = _inputs(k)
+        native.write_inputs(values)
+        python.write_inputs(values)
+        native.scan()
+        python.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    # the program did wrap and round: the values are not trivial
+    assert native.read("ud") != 0 and native.read("lint_v") != 0
+    assert isinstance(native.read("f"), float) and native.read("f") != 0.0
+
+
+TIMERS = """
+PROGRAM P
+VAR
+  go AT %IX0.0 : BOOL;
+  k AT %IW1 : INT;
+  q1 AT %QX0.0 : BOOL;
+  q2 AT %QX0.1 : BOOL;
+  q3 AT %QX0.2 : BOOL;
+  ms AT %QD1 : DINT;
+  sec AT %QD2 : DINT;
+END_VAR
+VAR
+  on : TON;
+  off : TOF;
+  pulse : TP;
+  t1, t2, t3 : TIME;
+  r : REAL;
+  later : BOOL;
+END_VAR
+on(IN := go, PT := T#7ms);
+off(IN := go, PT := T#4ms);
+pulse(IN := go, PT := T#3ms + T#1ms);
+q1 := on.Q;
+q2 := off.Q;
+q3 := pulse.Q;
+t1 := on.ET * 3 - T#1ms;
+t2 := t1 / 7 + DINT_TO_TIME(INT_TO_DINT(k) / 1000) + REAL_TO_TIME(INT_TO_REAL(k) * 0.0007);
+t3 := -t2 * 0.5;
+later := t2 > t1 OR t3 <= T#-1ms;
+r := TIME_TO_REAL(t2) * 1000.0;
+ms := REAL_TO_DINT(r) + TIME_TO_DINT(t3);
+sec := TIME_TO_DINT(MAX(t1, t2, T#2ms)) + TIME_TO_DINT(LIMIT(T#0ms, t3, T#5s));
+IF k = 99 THEN t3 := t1 / INT_TO_REAL(k - 99); END_IF;
+END_PROGRAM
+"""
+
+
+def test_time_and_the_timers_agree_scan_by_scan(tmp_path):
+    native, python = pair([_write_program(tmp_path, TIMERS)])
+    for k in range(300):
+        n = (k * 7919) % 20000 - 10000
+        values = {"go": (k // 11) % 3 != 0, "k": n if n != 99 else 98}
+        native.write_inputs(values)
+        python.write_inputs(values)
+        native.scan()
+        python.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    assert isinstance(native.read("t2"), tuple) and native.read("t2") == python.read("t2")
+    errors = []
+    for b in (native, python):  # TIME / 0: Python's ZeroDivisionError, at the statement's line
+        b.write_inputs({"k": 99})
+        with pytest.raises(
+            ScanFault, match=r"p\.st:\d+: run-time fault: TIME divided by zero"
+        ) as e:
+            b.scan()
+        errors.append(str(e.value))
+    assert errors[0] == errors[1] and same_instance(native, python)
+
+
+FAULTS = """
+PROGRAM P
+VAR
+  i AT %IW0 : INT;
+  div AT %IW1 : INT;
+  out AT %QW0 : INT;
+END_VAR
+VAR
+  arr : ARRAY[1..5] OF INT;
+  n : INT;
+END_VAR
+n := n + 1;
+arr[i] := n;
+out := 100 / div;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize(
+    "values, message",
+    [
+        ({"i": 6, "div": 1}, r"p\.st:\d+: array index 6 outside \[1\.\.5\]"),
+        ({"i": 1, "div": 0}, r"p\.st:\d+: integer division by zero"),
+    ],
+)
+def test_a_run_time_fault_is_raised_as_the_python_program_raises_it(tmp_path, values, message):
+    native, python = pair([_write_program(tmp_path, FAULTS)])
+    for b in (native, python):
+        b.write_inputs({"i": 2, "div": 5})
+        b.scan()
+        b.write_inputs(values)
+    errors = []
+    for b in (native, python):
+        with pytest.raises(ScanFault, match=message) as caught:
+            b.scan()
+        errors.append(str(caught.value))
+    assert errors[0] == errors[1]
+    assert native.scans == python.scans == 1  # the faulted scan did not count
+    assert same_instance(native, python)  # stopped at the same statement
+    for b in (native, python):  # the cause gone, the program runs on
+        b.write_inputs({"i": 3, "div": 4})
+        b.scan()
+    assert same_instance(native, python) and native.read("out") == 25
+
+
+ORDER = """
+FUNCTION Pick : INT
+VAR_INPUT a, b : INT; END_VAR
+Pick := a - b;
+END_FUNCTION
+PROGRAM P
+VAR
+  i AT %IW0 : INT;
+  div AT %IW1 : INT;
+  which AT %IW2 : INT;
+  out AT %QW0 : INT;
+END_VAR
+VAR
+  arr : ARRAY[1..5] OF INT;
+  grid : ARRAY[1..3, 1..3] OF INT;
+END_VAR
+CASE which OF
+  0: out := arr[i] + 100 / div;
+  1: arr[i] := 100 / div;
+  2: out := Pick(100 / div, arr[i]);
+  3: out := grid[i, 10 / div];
+END_CASE;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize(
+    "which, first",
+    [(0, "array index"), (1, "division"), (2, "division"), (3, "array index")],
+)
+def test_of_two_faults_in_one_statement_the_first_python_evaluates_is_raised(
+    tmp_path, which, first
+):
+    """C leaves the order of operands, arguments and the two sides of a store
+    open; the native program sequences them as Python evaluates them."""
+    native, python = pair([_write_program(tmp_path, ORDER)])
+    errors = []
+    for b in (native, python):
+        b.write_inputs({"i": 9, "div": 0, "which": which})
+        with pytest.raises(ScanFault, match=first) as caught:
+            b.scan()
+        errors.append(str(caught.value))
+    assert errors[0] == errors[1]
+
+
+def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
+    wide = """
+PROGRAM P
+VAR n AT %IW0 : INT; q AT %QW0 : INT; END_VAR
+VAR big : ULINT; END_VAR
+big := big + INT_TO_ULINT(n);
+q := ULINT_TO_INT(big);
+END_PROGRAM
+"""
+    b = EngineBackend()
+    b.load([_write_program(tmp_path, wide)], 0.001)
+    assert b.program_kind == "python"
+    assert "unsupported type ULINT in the C program" in b.native_reason
+    for k in range(1, 4):
+        b.write_inputs({"n": 5})
+        b.scan()
+        assert b.read_outputs()["q"] == 5 * k
+    with pytest.raises(PickarmError, match="no native program"):
+        EngineBackend("native").load([tmp_path / "p.st"], 0.001)
+
+
+def test_without_a_c_compiler_the_python_program_runs(tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-pickarm")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # nothing built before
+    b = EngineBackend()
+    b.load([_write_program(tmp_path, FAULTS)], 0.001)
+    assert b.program_kind == "python"
+    assert "no-such-compiler-pickarm" in b.native_reason
+    b.write_inputs({"i": 1, "div": 2})
+    b.scan()
+    assert b.read_outputs()["out"] == 50
+
+
+def test_the_environment_forces_the_python_program(tmp_path, monkeypatch):
+    monkeypatch.setenv("PICKARM_ENGINE_PROGRAM", "python")
+    b = EngineBackend()
+    b.load([_write_program(tmp_path, FAULTS)], 0.001)
+    assert b.program_kind == "python"
+    monkeypatch.setenv("PICKARM_ENGINE_PROGRAM", "fast")
+    with pytest.raises(PickarmError, match="choose from auto, native, python"):
+        EngineBackend()
+
+
+def test_a_corrupt_cached_library_is_rebuilt(tmp_path, monkeypatch):
+    from runner.backends.engine import native_lib  # noqa: PLC0415
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    b = EngineBackend("native")
+    b.load([_write_program(tmp_path, FAULTS)], 0.001)
+    root = Path(os.environ["XDG_CACHE_HOME"]) / "pickarm" / native_lib.CACHE
+    (built,) = root.glob(f"*/{native_lib.LIBRARY_FILE}")
+    good = built.read_bytes()
+    # a new file in its place (this process maps the old one)
+    corrupt = built.with_name("corrupt")
+    corrupt.write_bytes(good[: len(good) // 2] + b"\0" * (len(good) - len(good) // 2))
+    os.replace(corrupt, built)
+    monkeypatch.setattr(native_lib, "_LOADED", {})  # as a new process
+    again = EngineBackend("native")
+    again.load([tmp_path / "p.st"], 0.001)
+    assert built.read_bytes() == good  # rebuilt: the same bytes as the first build
+    again.write_inputs({"i": 1, "div": 4})
+    again.scan()
+    assert again.read_outputs()["out"] == 25
+
+
+# ---------------------------------------------------------------------------
+# The command line: the knob, the report, and both loops on both programs
+
+_TIMINGS = {"wall_s", "real_time_factor", "process_wall_s", "process_real_time_factor"}
+
+
+def _simulate_json(capsys, tmp_path, *extra) -> dict:
+    import json  # noqa: PLC0415
+
+    from runner.cli import main as cli  # noqa: PLC0415
+
+    argv = ["simulate", "--backend", "engine", "--json", "--rows", "2", "--build"]
+    status = cli.main([*argv, str(tmp_path / "b"), *extra])
+    out, err = capsys.readouterr()
+    assert status == 0, err
+    return json.loads(out)
+
+
+@pytest.mark.slow
+def test_the_report_says_which_program_ran_and_both_loops_agree(capsys, tmp_path):
+    native = _simulate_json(capsys, tmp_path)
+    python = _simulate_json(capsys, tmp_path, "--engine-program", "python", "--loop", "python")
+    assert (native["program"], native["loop"]) == ("native", "c")
+    assert (python["program"], python["loop"]) == ("python", "python")
+    same = {k: v for k, v in native.items() if k not in _TIMINGS | {"program", "loop"}}
+    assert same == {k: python[k] for k in same}
+    assert native["stop_reason"] == "done" and native["scans"] > 10_000
+    native_python_loop = _simulate_json(capsys, tmp_path, "--loop", "python")
+    assert native_python_loop["program"] == "native"
+    assert {k: native_python_loop[k] for k in same} == same
