@@ -4,9 +4,11 @@ Measured as whole processes (wall time from start to exit, medians of a few
 runs), A and B run in turn and their ratio taken pair by pair, so that a
 machine whose speed drifts still gives a fair ratio:
 
-* the cold parse of ``plc/`` for the embedded engine: ``pickarm prepare``
-  (one process per core) against ``pickarm prepare --jobs 1`` (this process
-  alone), each on an empty cache, and ``pickarm prepare`` on a warm one;
+* a cold ``pickarm prepare`` (the parse of ``plc/`` for the embedded engine,
+  the C plant built, the shipped configuration planned, its engine program
+  compiled and built) with one parse process per core against ``--jobs 1``
+  (this process alone), each on an empty cache, and ``pickarm prepare`` on a
+  warm one;
 * the first ``pickarm simulate`` of a checkout whose parse cache ``make venv``
   filled (plan cache empty) against one whose parse cache is empty too;
 * ``--stages``: one cold parse split into its parts, in one process: importing
@@ -235,7 +237,9 @@ def report(
         "",
         "| what | A | B | A/B |",
         "|---|---:|---:|---:|",
-        f"| cold parse of `plc/`: A `pickarm prepare` (one process per core), B `--jobs 1` "
+        f"| cold `pickarm prepare` (the parse of `plc/`, the C plant built, the shipped "
+        f"configuration planned, its engine program compiled and built): "
+        f"A one parse process per core, B `--jobs 1` "
         f"| {spread(p['parallel'])} | {spread(p['serial'])} | {ratio(p['parallel'], p['serial']):.2f} |",
         f"| `pickarm prepare`, parse cache warm | {spread(p['warm'])} | | |",
         f"| first `pickarm simulate` (engine, 2 rows, plan cache empty): A parse cache filled "
