@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -29,6 +30,13 @@ from codegen.config import load_config
 BIN = Path(sys.executable).parent
 PICKARM = (sys.executable, "-m", "runner.cli.main")
 SWEEP = (*PICKARM, "sweep")
+
+#: A build a worker announces on the sweep's stderr (runner/notice.py): a
+#: point's tables are a program of their own, which matiec or the engine's
+#: native program builds past a second; a line of progress, not a traceback.
+BUILD_NOTICE = re.compile(
+    r"pickarm: (building|compiling) .+( \(once for .+\) \.\.\.|: done in \S+ s)"
+)
 ENGINE_JSON = ("--backend", "engine", "--json")
 KINEMATIC_SPEC = """
 [sweep]
@@ -283,7 +291,8 @@ def test_ctrl_c_keeps_what_finished_and_leaves_no_process(tmp_path):
             sweep.kill()
             sweep.wait()
     assert sweep.returncode == 130, stderr
-    assert stderr.splitlines() == ["pickarm: interrupted"]  # no worker's traceback
+    said = [ln for ln in stderr.splitlines() if not BUILD_NOTICE.fullmatch(ln)]
+    assert said == ["pickarm: interrupted"]  # no worker's traceback
     assert stdout == ""
     assert not (out / "results.csv").exists()
     kept = len(list((out / "points").glob("*.json")))
