@@ -230,6 +230,47 @@ def test_structures_enumerations_and_var_temp_identical(matiec, engine_class, ca
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
 
 
+UNSIGNED_DIVISION = """
+PROGRAM SoftPlc
+VAR U AT %IW0 : INT; END_VAR
+VAR
+    Quo AT %QW0 : UINT;
+    Rem AT %QW1 : UINT;
+    Quo8 AT %QB4 : USINT;
+    Rem8 AT %QB5 : USINT;
+    Wide AT %QD2 : UDINT;
+END_VAR
+VAR X : USINT; END_VAR
+X := INT_TO_USINT(U);
+Quo := (INT_TO_UINT(U) - 5) / 3;
+Rem := (INT_TO_UINT(U) - 5) MOD 3;
+Quo8 := (X - 7) / 2;
+Rem8 := (X - 9) MOD 4;
+Wide := (INT_TO_UDINT(U) - 5) / 3;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_unsigned_division_of_a_negative_intermediate_identical(
+    matiec, engine_class, cache, program, tmp_path
+):
+    """A narrow unsigned operand is promoted to C's int, so USINT 4 - 7 is -3
+    and its division by a literal truncates toward zero (-1, stored 255):
+    the Python program once floor-divided it (-2, stored 254)."""
+    source = tmp_path / "udiv.st"
+    source.write_text(UNSIGNED_DIVISION, encoding="utf-8")
+    inputs = [{"U": u} for u in (0, 1, 3, 4, 5, 6, 7, 8, 9, 10, 300, -1, 32767, -32768)]
+    compiled = MatiecBackend(matiec, cache=cache)
+    compiled.load([source], SCAN_S)
+    engine = _engine(engine_class, program)
+    engine.load([source], SCAN_S)
+    assert engine.program_kind == program
+    reference = replay(compiled, inputs)
+    assert reference[3]["Quo8"] == 255 and reference[2]["Rem"] == 65534  # C's truncation
+    assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
+
+
 # ---------------------------------------------------------------------------
 # The real program on the gantry: scripted scenarios
 

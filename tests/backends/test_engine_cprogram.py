@@ -454,6 +454,70 @@ def test_of_two_faults_in_one_statement_the_first_python_evaluates_is_raised(
     assert errors[0] == errors[1]
 
 
+EDGES = """
+TYPE PT : STRUCT a : INT := 5; c : ARRAY[-1..1] OF DINT := [7, 8]; END_STRUCT; END_TYPE
+PROGRAM P
+VAR
+  i AT %IW0 : INT;
+  j AT %IW1 : INT;
+  which AT %IW2 : INT;
+  w AT %IW3 : WORD;
+  q AT %QW0 : INT;
+  wo AT %QW1 : WORD;
+  dwo AT %QD2 : DWORD;
+END_VAR
+VAR
+  ps : ARRAY[-2..0] OF PT;
+  qs : ARRAY[1..2] OF PT;
+  neg : ARRAY[-3..-1] OF INT := [3(4)];
+  dw : DWORD;
+END_VAR
+dw := WORD_TO_DWORD(w);
+wo := w OR -1;
+dwo := (dw XOR -1) AND (dw OR 16#1_0000_0000);
+CASE which OF
+  0: q := neg[-2] + neg[i] + neg[1 - 3];
+  1: ps[i] := qs[j];
+  2: neg[-1] := DINT_TO_INT(ps[-1].c[-1] + qs[2].c[i]);
+END_CASE;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        {"which": 0, "i": -2, "j": 1, "w": 0x1234},
+        {"which": 2, "i": 1, "j": 1, "w": 0xFFFF},
+        {"which": 1, "i": 9, "j": 7, "w": 0},  # both sides out of range
+        {"which": 2, "i": 5, "j": 1, "w": 1},
+    ],
+)
+def test_negative_indices_literals_beyond_a_bit_string_and_a_structure_copy_agree(tmp_path, values):
+    """A negative literal index (the Python program once failed to load it);
+    WORD OR -1 (refused by matiec) stored as C's conversion stores it, 65535;
+    a structure copy with both sides out of range faults at the target, as
+    Python's copy evaluates it (the native program once faulted at the source)."""
+    native, python = pair([_write_program(tmp_path, EDGES)])
+    results = []
+    for b in (native, python):
+        b.write_inputs(values)
+        try:
+            b.scan()
+            results.append(repr(b.read_outputs()))
+        except ScanFault as exc:
+            results.append(str(exc))
+    assert results[0] == results[1]
+    assert same_instance(native, python), first_instance_difference(native, python)
+    if values["which"] == 1:
+        assert "array index 9 outside [-2..0]" in results[0]  # the target's
+    else:
+        out = native.read_outputs()
+        assert out["wo"] == 0xFFFF and 0 <= out["dwo"] < 2**32
+        if values["which"] == 0:
+            assert out["q"] == 12
+
+
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
     wide = """
 PROGRAM P

@@ -819,6 +819,16 @@ class CCompiler:
 
     def copy(self, dst: str, src: str, t: Type) -> None:
         """An array or structure copied (C struct assignment, memmove for arrays)."""
+        if has_effects(dst) and has_effects(src):
+            # the target's indices before the value, as Python's copy_into
+            # evaluates them (the opposite of a scalar's store)
+            d = self.temp()
+            self.line(f"{{ __auto_type {d} = &({dst});")
+            if isinstance(t, ArrayType):
+                self.line(f"  memmove({d}, &({src}), sizeof *{d}); }}")
+            else:
+                self.line(f"  *{d} = {src}; }}")
+            return
         if isinstance(t, ArrayType):
             self.line(f"memmove(&({dst}), &({src}), sizeof({dst}));")
         else:

@@ -17,6 +17,7 @@ checks each form against the helper it replaces.
 
 from __future__ import annotations
 
+import ast
 from typing import Any, ClassVar
 
 from blark import transform as tf
@@ -307,8 +308,8 @@ class ExpressionCompiler:
         idx = self.expr(sub)
         if not isinstance(idx.type, Elementary) or idx.type.kind not in ("int", "bits"):
             raise self.fail(node, f"array index must be an integer, got {idx.type}")
-        if idx.type is INT_LITERAL:
-            value = int(idx.code)
+        if idx.type is INT_LITERAL and is_int_literal(idx.code):
+            value = ast.literal_eval(idx.code)  # a negative one is ``(-1)``
             if not arr.lo <= value <= arr.hi:
                 raise self.fail(node, f"index {value} outside [{arr.lo}..{arr.hi}]")
             return repr(value - arr.lo)
@@ -372,7 +373,15 @@ class ExpressionCompiler:
         if t.kind != "bits" and t is not INT_LITERAL:
             raise self.fail(node, f"{op} needs BOOL or bit strings, got {lt} and {rt}")
         py = {"AND": "&", "OR": "|", "XOR": "^"}[op]
-        return Expr(f"({left.code} {py} {right.code})", t)
+        # an operand outside the type's range (an untyped literal such as the
+        # -1 of WORD OR -1, or an unclean result) can leave it: wrapped when
+        # stored, as C's conversion does
+        mask = (1 << t.bits) - 1
+        clean = all(
+            x.clean and (x.type is not INT_LITERAL or (x.code.isdigit() and int(x.code) <= mask))
+            for x in (left, right)
+        )
+        return Expr(f"({left.code} {py} {right.code})", t, clean)
 
     def _common(self, node, lt, rt, op) -> Elementary | EnumType:
         """The operation type of two operands, refusing mixes matiec refuses."""
@@ -456,7 +465,9 @@ class ExpressionCompiler:
         positive_literal = (
             right.type is INT_LITERAL and right.code.isdigit() and int(right.code) > 0
         )
-        if op in ("/", "MOD") and unsigned and positive_literal:
+        if op in ("/", "MOD") and unsigned and positive_literal and left.clean:
+            # floor division is C's only for a dividend in the type's range (not
+            # negative); an unclean one, such as USINT 3 - 5, is C's int -2
             return Expr(f"({a} {'//' if op == '/' else '%'} {b})", t, left.clean)
         if op == "/":
             text = f"_idiv({a}, {b}, {self.where(node)!r})"
