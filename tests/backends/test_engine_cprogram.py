@@ -518,6 +518,48 @@ def test_negative_indices_literals_beyond_a_bit_string_and_a_structure_copy_agre
             assert out["q"] == 12
 
 
+AGGREGATE_RESULTS = """
+TYPE PT : STRUCT a : INT; b : REAL; END_STRUCT; END_TYPE
+FUNCTION MakePt : PT
+VAR_INPUT x : INT; END_VAR
+VAR_OUTPUT big : BOOL; twice : PT; END_VAR
+MakePt.a := x;
+MakePt.b := INT_TO_REAL(x) * 0.5;
+twice.a := x * 2;
+big := x > 10;
+END_FUNCTION
+FUNCTION_BLOCK Gen
+VAR_INPUT x : INT; END_VAR
+VAR_OUTPUT o : PT; END_VAR
+o.a := o.a + x;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR k AT %IW0 : INT; q AT %QW0 : INT; q2 AT %QW1 : INT; q3 AT %QW2 : INT; f AT %QX0.0 : BOOL; END_VAR
+VAR pt, pt2, pt3 : PT; g : Gen; END_VAR
+q := pt.a;
+q2 := pt2.a;
+q3 := pt3.a;
+pt := MakePt(x := k, big => f, twice => pt3);
+g(x := k, o => pt2);
+END_PROGRAM
+"""
+
+
+def test_a_structure_from_a_call_result_or_output_is_stored_in_the_instance(tmp_path):
+    """pt := F(..., out => pt3) and fb(o => pt2): the Python program once
+    rebound the body's local of the structure, so the instance kept zeros and
+    the next scan read them; read before the store, the outputs show it."""
+    native, python = pair([_write_program(tmp_path, AGGREGATE_RESULTS)])
+    for k in range(1, 6):
+        for b in (native, python):
+            b.write_inputs({"k": k})
+            b.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    # the previous scan's values: MakePt(4), 2 * 4, and 1 + 2 + 3 + 4
+    assert python.read_outputs() == {"q": 4, "q2": 10, "q3": 8, "f": False}
+
+
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
     wide = """
 PROGRAM P

@@ -154,7 +154,7 @@ class PouCompiler(ExpressionCompiler):
             fn = self.decls.function(self._callee(stmt.expression))
             if fn is not None and self._function_outputs(fn):
                 result = self._call_function_with_outputs(out, stmt.expression, fn)
-                out.line(f"{target.code} = {self.convert(result, target.type, stmt)}")
+                self.assign(out, target, result, stmt)
                 return
         value = self.expr(stmt.expression)
         if is_scalar(target.type):
@@ -181,6 +181,16 @@ class PouCompiler(ExpressionCompiler):
             out.line(f"{s} = {src}")
         for key in members:
             out.line(f"{d}.{key} = {s}.{key}")
+
+    def assign(self, out: Emitter, dst: Expr, value: Expr, node) -> None:
+        """``dst := value`` where the value is a call's result or output: an
+        aggregate copied in place, since ``dst`` may be a local bound to the
+        instance's object (names.local_variables), which rebinding would leave."""
+        text = self.convert(value, dst.type, node)  # the type check
+        if is_scalar(dst.type):
+            out.line(f"{dst.code} = {text}")
+        else:
+            self.copy_into(out, dst.code, value.code, dst.type)
 
     @staticmethod
     def store(out: Emitter, target: str, value: str) -> None:
@@ -209,8 +219,7 @@ class PouCompiler(ExpressionCompiler):
         for i, var in enumerate(outs, start=1):
             if var.key in bound:
                 dst = self.target(bound[var.key])
-                value = Expr(f"{result}[{i}]", var.type)
-                out.line(f"{dst.code} = {self.convert(value, dst.type, call)}")
+                self.assign(out, dst, Expr(f"{result}[{i}]", var.type), call)
         for p in call.parameters:  # scalar in-outs are copied back, as matiec does for FBs
             if isinstance(p, tf.InputParameterAssignment) and p.name is not None:
                 inout = fn.vars.get(upper_key(p.name.name))
@@ -312,8 +321,7 @@ class PouCompiler(ExpressionCompiler):
             out.line(f"{dst.code} = {self.convert(value, dst.type, stmt)}")
         for okey, target_node in self._output_bindings(stmt, fb).items():
             dst = self.target(target_node)
-            src = Expr(f"{inst}.{okey}", fb.vars[okey].type)
-            out.line(f"{dst.code} = {self.convert(src, dst.type, stmt)}")
+            self.assign(out, dst, Expr(f"{inst}.{okey}", fb.vars[okey].type), stmt)
 
     def condition(self, node) -> str:
         cond = self.expr(node)
