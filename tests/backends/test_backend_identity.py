@@ -239,6 +239,8 @@ VAR
     Quo8 AT %QB4 : USINT;
     Rem8 AT %QB5 : USINT;
     Wide AT %QD2 : UDINT;
+    Cube AT %QW6 : INT;
+    Sum AT %QW8 : INT;
 END_VAR
 VAR X : USINT; END_VAR
 X := INT_TO_USINT(U);
@@ -247,20 +249,26 @@ Rem := (INT_TO_UINT(U) - 5) MOD 3;
 Quo8 := (X - 7) / 2;
 Rem8 := (X - 9) MOD 4;
 Wide := (INT_TO_UDINT(U) - 5) / 3;
+Cube := (U * U * U) / 1000;
+Sum := (U * U + U * U) / 4;
 END_PROGRAM
 """
 
 
 @pytest.mark.parametrize("program", PROGRAMS)
-def test_unsigned_division_of_a_negative_intermediate_identical(
-    matiec, engine_class, cache, program, tmp_path
-):
-    """A narrow unsigned operand is promoted to C's int, so USINT 4 - 7 is -3
-    and its division by a literal truncates toward zero (-1, stored 255):
-    the Python program once floor-divided it (-2, stored 254)."""
+def test_integers_promoted_to_c_int_identical(matiec, engine_class, cache, program, tmp_path):
+    """An operand narrower than C's int is promoted to it: USINT 4 - 7 is -3
+    and its division by a literal truncates toward zero (-1, stored 255; the
+    Python program once floor-divided it, -2, stored 254), and INT 2000 ** 3
+    wraps at 32 bits before it is divided (both programs once computed it in
+    64 bits).  C leaves a signed overflow undefined: the engine wraps it (as
+    -fwrapv would); matiec's C, built with -O3, gives the same here, though
+    not for every expression (UINT 65535 * 65535 / 2 is optimised as unsigned),
+    so only such cases are compared."""
     source = tmp_path / "udiv.st"
     source.write_text(UNSIGNED_DIVISION, encoding="utf-8")
-    inputs = [{"U": u} for u in (0, 1, 3, 4, 5, 6, 7, 8, 9, 10, 300, -1, 32767, -32768)]
+    values = (0, 1, 3, 4, 5, 6, 7, 8, 9, 10, 300, 2000, -2000, -1, 32767, -32768, 20000)
+    inputs = [{"U": u} for u in values]
     compiled = MatiecBackend(matiec, cache=cache)
     compiled.load([source], SCAN_S)
     engine = _engine(engine_class, program)
@@ -268,6 +276,7 @@ def test_unsigned_division_of_a_negative_intermediate_identical(
     assert engine.program_kind == program
     reference = replay(compiled, inputs)
     assert reference[3]["Quo8"] == 255 and reference[2]["Rem"] == 65534  # C's truncation
+    assert reference[11]["Cube"] == -110  # (8e9 wrapped at 32 bits) / 1000, wrapped to INT
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
 
 

@@ -58,6 +58,8 @@ from runner.backends.engine.values import (
     REAL_LITERAL,
     Elementary,
     duration_literal,
+    magnitude,
+    promoted_fits,
     wraps_each_operation,
 )
 from runner.backends.engine.values import f32 as _f32_const
@@ -511,7 +513,11 @@ class CCompiler:
             return CExpr(f"({left.code} {c} {right.code})", BOOL)
         t = self._common(node, left.type, right.type, op)
         c = {"AND": "&", "OR": "|", "XOR": "^"}[op]
-        return CExpr(f"((int64_t)({left.code}) {c} (int64_t)({right.code}))", t)
+        # as the Python compiler: an operand outside the type's range leaves it
+        clean = t is INT_LITERAL or all(
+            x.clean and (x.type is not INT_LITERAL or _literal_in(x, t)) for x in (left, right)
+        )
+        return CExpr(f"((int64_t)({left.code}) {c} (int64_t)({right.code}))", t, clean)
 
     def _compare(self, node, op, left: CExpr, right: CExpr) -> CExpr:
         t = self._common(node, left.type, right.type, op)
@@ -564,6 +570,10 @@ class CCompiler:
             return CExpr(text, t)
         if wraps_each_operation(t):
             return CExpr(f"(({c_type(t)}){text})", t)
+        if op in ("+", "-", "*") and not promoted_fits(
+            op, _magnitude(left, t), _magnitude(right, t)
+        ):
+            text = f"((int64_t)(int32_t){text})"  # computed in C's int: wraps at 32 bits
         unsigned = t.kind == "bits" or not t.signed
         positive = right.type is INT_LITERAL and op in ("/", "MOD")
         return CExpr(text, t, clean=bool(unsigned and positive and left.clean))
@@ -1028,6 +1038,21 @@ class CCompiler:
 
     def _s_ReturnStatement(self, stmt) -> None:
         self.line("goto pk_return;" if self.in_function else "return;")
+
+
+def _magnitude(x: CExpr, t: Elementary) -> int | None:
+    """A bound of the magnitude of an integer operand of ``t`` (None: unknown)."""
+    if x.type is INT_LITERAL:
+        if x.code.startswith("INT64_C("):
+            return abs(int(x.code[len("INT64_C(") : -1]))
+        return None
+    return magnitude(t) if x.clean else None
+
+
+def _literal_in(x: CExpr, t: Elementary) -> bool:
+    """Whether an untyped literal is a value of ``t`` (a negative one is not written INT64_C)."""
+    m = _magnitude(x, t)
+    return m is not None and m <= magnitude(t)
 
 
 def has_effects(code: str) -> bool:

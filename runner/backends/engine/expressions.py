@@ -55,12 +55,15 @@ from runner.backends.engine.types import (
     same_type,
 )
 from runner.backends.engine.values import (
+    C_INT,
     ELEMENTARY,
     INT_LITERAL,
     REAL_LITERAL,
     Elementary,
     duration_literal,
     holds_every_value,
+    magnitude,
+    promoted_fits,
     real_to_int_helper,
     wrapper_source,
     wraps_each_operation,
@@ -482,7 +485,18 @@ class ExpressionCompiler:
             return Expr(text, t)
         if wraps_each_operation(t):
             return Expr(wrapped(t, text), t)
+        if op in ("+", "-", "*") and not promoted_fits(
+            op, self._magnitude(left, t), self._magnitude(right, t)
+        ):
+            text = wrapped(C_INT, text)  # computed in C's int: wraps at 32 bits
         return Expr(text, t, clean=False)
+
+    @staticmethod
+    def _magnitude(x: Expr, t: Elementary) -> int | None:
+        """A bound of the magnitude of an operand of ``t`` (None: unknown)."""
+        if x.type is INT_LITERAL:
+            return abs(ast.literal_eval(x.code)) if is_int_literal(x.code) else None
+        return magnitude(t) if x.clean else None
 
     def _real_division(self, a: str, b: str) -> str:
         """``runtime._fdiv(a, b)`` inline: Python's ``/`` for a divisor other

@@ -9,8 +9,9 @@ value model follows C on x86-64 rather than an idealised IEC machine:
   the correctly rounded float result, because 53 >= 2 * 24 + 2.
 * An untyped real literal (``1.5``) is a C ``double``: matiec prints the token
   as it is, so ``R * 1.5`` is computed in double and rounded only when stored.
-* Integers narrower than C ``int`` are promoted and wrap only when stored;
-  32- and 64-bit integers wrap after every operation.
+* Integers narrower than C ``int`` are promoted and wrap only when stored,
+  their intermediate results at 32 bits where they may leave ``int``
+  (:func:`promoted_fits`); 32- and 64-bit integers wrap after every operation.
 * ``TIME`` is matiec's ``IEC_TIMESPEC``: a ``(tv_sec, tv_nsec)`` pair with its
   own (incomplete) normalisation and comparison, kept here as a tuple so that
   even its corner cases match.
@@ -68,6 +69,29 @@ def wraps_each_operation(t: Elementary) -> bool:
     """True when C computes in the type itself (32/64 bits), so every
     intermediate result wraps; narrower integers are promoted to ``int``."""
     return t.kind in ("int", "bits") and t.bits >= 32
+
+
+#: C's ``int``: the type an integer narrower than it is promoted to, so that
+#: an operation of two INTs is computed (and wraps) in 32 bits.
+C_INT = Elementary("DINT", "int", 32, True)
+
+_INT_MAX = (1 << 31) - 1
+
+
+def promoted_fits(op: str, a: int | None, b: int | None) -> bool:
+    """Whether ``a op b`` (``+ - *``) of two operands of a narrow type, promoted
+    to C's int, surely stays in it, given a bound of each operand's magnitude
+    (None: unknown, such as a product already computed).  Where not, the result
+    wraps at 32 bits as C's does (``UINT 65535 * 65535`` is negative in C)."""
+    if a is None or b is None:
+        return False
+    return (a * b if op == "*" else a + b) <= _INT_MAX
+
+
+def magnitude(t: Elementary) -> int:
+    """The greatest magnitude of a value of ``t``."""
+    lo, hi = value_range(t)
+    return max(-lo, hi)
 
 
 # ---------------------------------------------------------------------------
