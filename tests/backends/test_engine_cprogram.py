@@ -560,6 +560,61 @@ def test_a_structure_from_a_call_result_or_output_is_stored_in_the_instance(tmp_
     assert python.read_outputs() == {"q": 4, "q2": 10, "q3": 8, "f": False}
 
 
+INITS_AND_LOOPS = """
+TYPE MODE : (M_A, M_B, M_C); END_TYPE
+TYPE PT : STRUCT a : INT := -3; m : MODE := M_C; t : TIME := T#1.5s; END_STRUCT; END_TYPE
+FUNCTION_BLOCK Holder
+VAR_INPUT go : BOOL; END_VAR
+VAR_OUTPUT n : INT := 42; END_VAR
+VAR p : PT := (a := 7); arr : ARRAY[0..3] OF PT; t : TON; w : WORD := 16#BEEF; tl : TIME := T#1d2h3m4s5ms; tn : TIME := T#-1.25ms; END_VAR
+VAR_TEMP tmp : INT; END_VAR
+tmp := tmp + 1;
+n := n + tmp;
+t(IN := go, PT := p.t);
+IF t.Q THEN arr[n MOD 4].a := arr[n MOD 4].a + 1; END_IF;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR go AT %IX0.0 : BOOL; k AT %IW1 : INT; stp AT %IW2 : INT; q AT %QW0 : INT; q2 AT %QW1 : INT; END_VAR
+VAR h : Holder; hs : ARRAY[1..2] OF Holder; i : INT; m : MODE := M_B; wd : WORD; END_VAR
+h(go := go);
+q := 0;
+IF stp <> 0 THEN
+  FOR i := k TO k + 10 BY stp DO q := q + i; IF q > 40 THEN EXIT; END_IF; END_FOR;
+END_IF;
+WHILE i < 20 DO i := i + 3; IF i = 14 THEN EXIT; END_IF; END_WHILE;
+REPEAT i := i - 1; UNTIL i < 5 END_REPEAT;
+q2 := i;
+wd := INT_TO_WORD(k);
+CASE wd OF
+  16#0..16#F: m := M_A;
+  16#FFFF: m := M_C;
+END_CASE;
+CASE m OF M_A: q2 := q2 + 100; M_C: q2 := q2 + 200; END_CASE;
+END_PROGRAM
+"""
+
+
+def test_initial_values_loops_and_a_timer_on_a_member_agree_scan_by_scan(tmp_path):
+    """Declared initial values (a structure's defaults, an FB member's
+    structure initialiser, enumerations, TIME with days and a negative one),
+    VAR_TEMP zero at every call, a FOR whose BY is an input (negative too) left
+    by EXIT, WHILE and REPEAT, CASE on a WORD with ranges, and a TON whose PT
+    is a structure's member, firing after 1.5 s of scans."""
+    native, python = pair([_write_program(tmp_path, INITS_AND_LOOPS)])
+    assert same_instance(native, python), first_instance_difference(native, python)
+    script = [(False, 0, 1), (True, 3, 2), (True, -1, -1), (True, 5, 0), (True, 15, 3)]
+    script += [(True, 1, 1)] * 1600
+    for k, (go, n, step) in enumerate(script):
+        for b in (native, python):
+            b.write_inputs({"go": go, "k": n, "stp": step})
+            b.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        if k % 100 == 0:
+            assert same_instance(native, python), (k, first_instance_difference(native, python))
+    assert same_instance(native, python), first_instance_difference(native, python)
+    assert native.read("h.t.Q") is True  # the timer did fire
+
+
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
     wide = """
 PROGRAM P
