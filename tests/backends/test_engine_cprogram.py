@@ -615,6 +615,67 @@ def test_initial_values_loops_and_a_timer_on_a_member_agree_scan_by_scan(tmp_pat
     assert native.read("h.t.Q") is True  # the timer did fire
 
 
+FAULT_IN_A_BLOCK = """
+FUNCTION Fx : INT
+VAR_INPUT i : INT; END_VAR
+VAR_IN_OUT acc : INT; END_VAR
+VAR_OUTPUT o : INT; END_VAR
+VAR arr : ARRAY[1..3] OF INT; END_VAR
+acc := acc + 1;
+o := 7;
+arr[i] := 1;
+Fx := i;
+END_FUNCTION
+FUNCTION_BLOCK Fb
+VAR_INPUT i : INT; END_VAR
+VAR_IN_OUT c : INT; END_VAR
+VAR_OUTPUT o : INT; END_VAR
+VAR arr : ARRAY[1..3] OF INT; n : INT; END_VAR
+n := n + 1;
+c := c + 10;
+o := n;
+arr[i] := n;
+n := n + 100;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR i AT %IW0 : INT; r AT %ID1 : REAL; q AT %QW0 : INT; END_VAR
+VAR f : Fb; cnt : INT; acc : INT; oo : INT; res : INT; oo2 : INT; j : INT; tt : TIME; d : DINT; END_VAR
+tt := REAL_TO_TIME(r);
+d := TIME_TO_DINT(tt);
+cnt := cnt + 1;
+FOR j := 1 TO 5 DO
+  IF j = 3 THEN f(i := i, c := cnt, o => oo); END_IF;
+END_FOR;
+res := Fx(i := i, acc := acc, o => oo2);
+q := res + oo;
+END_PROGRAM
+"""
+
+
+def test_a_fault_inside_a_block_called_in_a_loop_leaves_the_same_instance(tmp_path):
+    """An index out of range in an FB's body, called from a FOR loop with a
+    scalar VAR_IN_OUT and an output binding: the member writes before the
+    fault stay, the loop variable stays at 3, the in-out and the output are
+    not copied back, on both programs; REAL_TO_TIME of NaN and 1e30 too."""
+    native, python = pair([_write_program(tmp_path, FAULT_IN_A_BLOCK)])
+    faults = 0
+    for i, r in [(1, 1.5), (2, float("nan")), (4, 1e30), (2, -2.75), (0, 0.0), (3, 3.0)]:
+        results = []
+        for b in (native, python):
+            b.write_inputs({"i": i, "r": r})
+            try:
+                b.scan()
+                results.append(repr(b.read_outputs()))
+            except ScanFault as exc:
+                results.append(str(exc))
+        assert results[0] == results[1], i
+        assert same_instance(native, python), (i, first_instance_difference(native, python))
+        faults += "array index" in results[0]
+    assert (
+        faults == 2 and native.read("j") == 6 and native.read("f.n") == 4 * 101 + 2
+    )  # a faulted call: +1 only
+
+
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
     wide = """
 PROGRAM P
