@@ -280,6 +280,46 @@ def test_integers_promoted_to_c_int_identical(matiec, engine_class, cache, progr
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
 
 
+STRUCTURE_RESULT = """
+TYPE POINT : STRUCT a : INT := -3; b : INT := 9; END_STRUCT; END_TYPE
+TYPE PAIR : STRUCT p : POINT; n : DINT := 70000; END_STRUCT; END_TYPE
+FUNCTION MakePair : PAIR
+VAR_INPUT x : INT; END_VAR
+VAR local : POINT; END_VAR
+MakePair.p.a := MakePair.p.a + x;
+MakePair.n := MakePair.n + INT_TO_DINT(local.b);
+END_FUNCTION
+PROGRAM SoftPlc
+VAR K AT %IW0 : INT; QA AT %QW0 : INT; QB AT %QW1 : INT; QN AT %QD1 : DINT; END_VAR
+VAR res : PAIR; END_VAR
+res := MakePair(K);
+QA := res.p.a;
+QB := res.p.b;
+QN := res.n;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_a_function_result_of_a_structure_starts_at_its_initial_values_identical(
+    matiec, engine_class, cache, program, tmp_path
+):
+    """The result variable of a FUNCTION returning a structure starts at the
+    structure's declared initial values at every call (the native program once
+    started it at zero)."""
+    source = tmp_path / "result.st"
+    source.write_text(STRUCTURE_RESULT, encoding="utf-8")
+    inputs = [{"K": k} for k in (1, 5, -7, 32767)]
+    compiled = MatiecBackend(matiec, cache=cache)
+    compiled.load([source], SCAN_S)
+    engine = _engine(engine_class, program)
+    engine.load([source], SCAN_S)
+    assert engine.program_kind == program
+    reference = replay(compiled, inputs)
+    assert reference[0] == {"QA": -2, "QB": 9, "QN": 70009}
+    assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
+
+
 # ---------------------------------------------------------------------------
 # The real program on the gantry: scripted scenarios
 

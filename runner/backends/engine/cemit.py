@@ -1211,6 +1211,8 @@ class ModuleEmitter:
         assert pou.return_type is not None
         comp.line(f"{c_decl(pou.return_type, 'r_')};")
         comp.line("memset(&r_, 0, sizeof r_);")
+        if not is_scalar(pou.return_type):  # a structure's declared initial values
+            comp.init_into("r_", pou.return_type, None)
         for var in pou.vars.values():
             if var.section in ("input", "in_out"):
                 continue
