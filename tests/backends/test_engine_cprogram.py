@@ -771,3 +771,106 @@ def test_the_report_says_which_program_ran_and_both_loops_agree(capsys, tmp_path
     native_python_loop = _simulate_json(capsys, tmp_path, "--loop", "python")
     assert native_python_loop["program"] == "native"
     assert {k: native_python_loop[k] for k in same} == same
+
+
+# ---------------------------------------------------------------------------
+# Seeded random expressions: every elementary numeric type, conversions
+# between them, the standard functions, compared every scan
+
+_INTS = ("SINT", "INT", "DINT", "LINT", "USINT", "UINT", "UDINT")
+_BITS = ("BYTE", "WORD", "DWORD")
+_REALS = ("REAL", "LREAL")
+_TYPES = _INTS + _BITS + _REALS
+_SIZE = {"SINT": "B", "USINT": "B", "BYTE": "B", "INT": "W", "UINT": "W", "WORD": "W"}
+_SIZE.update({"DINT": "D", "UDINT": "D", "DWORD": "D", "REAL": "D", "LINT": "L", "LREAL": "L"})
+
+
+def _random_expression(rng, t: str, depth: int) -> str:
+    var = f"v{t}{rng.randrange(3)}"
+    if depth <= 0 or rng.random() < 0.25:
+        if rng.random() < 0.5:
+            return var
+        if t in _REALS:
+            return rng.choice(["1.5", "0.1", "3.0", "1.0E-7", "-2.25", f"{t}#0.3"])
+        if t in _BITS:
+            return rng.choice(["16#FF", "1", "3", "16#0F"])
+        return rng.choice(["1", "3", "7", "100", "-1", "-5", "127"])
+
+    def sub() -> str:
+        return _random_expression(rng, t, depth - 1)
+
+    if rng.random() < 0.15:
+        s = rng.choice([x for x in _TYPES if x != t])
+        return f"{s}_TO_{t}({_random_expression(rng, s, depth - 1)})"
+    if t in _BITS:
+        if rng.random() < 0.2:
+            return f"(NOT {var})"
+        return f"({sub()} {rng.choice(['AND', 'OR', 'XOR'])} {sub()})"
+    draw = rng.random()
+    if t in _REALS:
+        if draw < 0.1:
+            return f"SQRT({sub()})"
+        if draw < 0.2:
+            return f"ABS({sub()})"
+        if draw < 0.3:
+            return f"MAX({var}, {sub()})"
+        return f"({sub()} {rng.choice('+-*/')} {sub()})"
+    if draw < 0.08:
+        return f"LIMIT({var}, {sub()}, {sub()})"
+    if draw < 0.13:
+        return f"(-{sub()})"
+    op = rng.choice(["+", "-", "*", "/", "MOD", "+", "-", "*"])
+    if op in ("/", "MOD"):  # no division by zero: the faults are tested above
+        return f"({sub()} {op} {rng.choice(['3', '7', '-1', '-5', '2', f'MAX({var}, 1)'])})"
+    return f"({sub()} {op} {sub()})"
+
+
+def _random_program(seed: int) -> str:
+    import random  # noqa: PLC0415
+
+    rng = random.Random(seed)
+    located = "\n".join(f"  i{t} AT %I{_SIZE[t]}{n} : {t};" for n, t in enumerate(_TYPES))
+    local = "\n".join(f"  v{t}{i} : {t};" for t in _TYPES for i in range(3))
+    # every scan starts from the inputs (a REAL carried over would soon be inf or NaN)
+    body = [f"v{t}{i} := i{t};" for t in _TYPES for i in range(3)]
+    for _ in range(40):
+        t = rng.choice(_TYPES)
+        body.append(f"v{t}{rng.randrange(1, 3)} := {_random_expression(rng, t, 3)};")
+        if rng.random() < 0.2:
+            c = rng.choice(_INTS + _REALS)
+            a, b = _random_expression(rng, c, 2), _random_expression(rng, c, 2)
+            body.append(f"IF {a} > {b} THEN vINT2 := vINT2 + 1; END_IF;")
+    return (
+        f"PROGRAM P\nVAR\n{located}\nEND_VAR\nVAR\n{local}\nEND_VAR\n"
+        + "\n".join(body)
+        + "\nEND_PROGRAM\n"
+    )
+
+
+@pytest.mark.parametrize("seed", range(1, 7))
+def test_random_expressions_agree_scan_by_scan(tmp_path, seed):
+    """A breadth check (every type, conversion and standard function in random
+    nesting), not a proof of the subtle cases: it catches a wrong operator at
+    once, but not a missing float32 rounding of an intermediate nor the 32-bit
+    wrap of a promoted product (the per-construct tests above pin those)."""
+    import random  # noqa: PLC0415
+
+    from runner.backends.engine.values import ELEMENTARY, value_range  # noqa: PLC0415
+
+    native, python = pair([_write_program(tmp_path, _random_program(seed))])
+    rng = random.Random(seed * 7)
+    for k in range(40):
+        values = {}
+        for t in _TYPES:
+            if t in _REALS:
+                special = [0.0, 1.5, -3.25, 1e6, -1e-3, 65535.5]
+                values[f"i{t}"] = rng.choice([*special, *(rng.uniform(-1e3, 1e3),) * 4])
+            else:
+                lo, hi = value_range(ELEMENTARY[t])
+                small = rng.randint(max(lo, -3000), min(hi, 3000))
+                values[f"i{t}"] = rng.choice([lo, hi, 0, 1, lo + 1, rng.randint(lo, hi), small])
+        for b in (native, python):
+            b.write_inputs(values)
+            b.scan()
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    assert native.scans == 40  # no scan faulted
