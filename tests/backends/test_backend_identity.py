@@ -230,6 +230,96 @@ def test_structures_enumerations_and_var_temp_identical(matiec, engine_class, ca
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
 
 
+UNSIGNED_DIVISION = """
+PROGRAM SoftPlc
+VAR U AT %IW0 : INT; END_VAR
+VAR
+    Quo AT %QW0 : UINT;
+    Rem AT %QW1 : UINT;
+    Quo8 AT %QB4 : USINT;
+    Rem8 AT %QB5 : USINT;
+    Wide AT %QD2 : UDINT;
+    Cube AT %QW6 : INT;
+    Sum AT %QW8 : INT;
+END_VAR
+VAR X : USINT; END_VAR
+X := INT_TO_USINT(U);
+Quo := (INT_TO_UINT(U) - 5) / 3;
+Rem := (INT_TO_UINT(U) - 5) MOD 3;
+Quo8 := (X - 7) / 2;
+Rem8 := (X - 9) MOD 4;
+Wide := (INT_TO_UDINT(U) - 5) / 3;
+Cube := (U * U * U) / 1000;
+Sum := (U * U + U * U) / 4;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_integers_promoted_to_c_int_identical(matiec, engine_class, cache, program, tmp_path):
+    """An operand narrower than C's int is promoted to it: USINT 4 - 7 is -3
+    and its division by a literal truncates toward zero (-1, stored 255; the
+    Python program once floor-divided it, -2, stored 254), and INT 2000 ** 3
+    wraps at 32 bits before it is divided (both programs once computed it in
+    64 bits).  C leaves a signed overflow undefined: the engine wraps it (as
+    -fwrapv would); matiec's C, built with -O3, gives the same here, though
+    not for every expression (UINT 65535 * 65535 / 2 is optimised as unsigned),
+    so only such cases are compared."""
+    source = tmp_path / "udiv.st"
+    source.write_text(UNSIGNED_DIVISION, encoding="utf-8")
+    values = (0, 1, 3, 4, 5, 6, 7, 8, 9, 10, 300, 2000, -2000, -1, 32767, -32768, 20000)
+    inputs = [{"U": u} for u in values]
+    compiled = MatiecBackend(matiec, cache=cache)
+    compiled.load([source], SCAN_S)
+    engine = _engine(engine_class, program)
+    engine.load([source], SCAN_S)
+    assert engine.program_kind == program
+    reference = replay(compiled, inputs)
+    assert reference[3]["Quo8"] == 255 and reference[2]["Rem"] == 65534  # C's truncation
+    assert reference[11]["Cube"] == -110  # (8e9 wrapped at 32 bits) / 1000, wrapped to INT
+    assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
+
+
+STRUCTURE_RESULT = """
+TYPE POINT : STRUCT a : INT := -3; b : INT := 9; END_STRUCT; END_TYPE
+TYPE PAIR : STRUCT p : POINT; n : DINT := 70000; END_STRUCT; END_TYPE
+FUNCTION MakePair : PAIR
+VAR_INPUT x : INT; END_VAR
+VAR local : POINT; END_VAR
+MakePair.p.a := MakePair.p.a + x;
+MakePair.n := MakePair.n + INT_TO_DINT(local.b);
+END_FUNCTION
+PROGRAM SoftPlc
+VAR K AT %IW0 : INT; QA AT %QW0 : INT; QB AT %QW1 : INT; QN AT %QD1 : DINT; END_VAR
+VAR res : PAIR; END_VAR
+res := MakePair(K);
+QA := res.p.a;
+QB := res.p.b;
+QN := res.n;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize("program", PROGRAMS)
+def test_a_function_result_of_a_structure_starts_at_its_initial_values_identical(
+    matiec, engine_class, cache, program, tmp_path
+):
+    """The result variable of a FUNCTION returning a structure starts at the
+    structure's declared initial values at every call (the native program once
+    started it at zero)."""
+    source = tmp_path / "result.st"
+    source.write_text(STRUCTURE_RESULT, encoding="utf-8")
+    inputs = [{"K": k} for k in (1, 5, -7, 32767)]
+    compiled = MatiecBackend(matiec, cache=cache)
+    compiled.load([source], SCAN_S)
+    engine = _engine(engine_class, program)
+    engine.load([source], SCAN_S)
+    assert engine.program_kind == program
+    reference = replay(compiled, inputs)
+    assert reference[0] == {"QA": -2, "QB": 9, "QN": 70009}
+    assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))
+
+
 # ---------------------------------------------------------------------------
 # The real program on the gantry: scripted scenarios
 

@@ -454,6 +454,228 @@ def test_of_two_faults_in_one_statement_the_first_python_evaluates_is_raised(
     assert errors[0] == errors[1]
 
 
+EDGES = """
+TYPE PT : STRUCT a : INT := 5; c : ARRAY[-1..1] OF DINT := [7, 8]; END_STRUCT; END_TYPE
+PROGRAM P
+VAR
+  i AT %IW0 : INT;
+  j AT %IW1 : INT;
+  which AT %IW2 : INT;
+  w AT %IW3 : WORD;
+  q AT %QW0 : INT;
+  wo AT %QW1 : WORD;
+  dwo AT %QD2 : DWORD;
+END_VAR
+VAR
+  ps : ARRAY[-2..0] OF PT;
+  qs : ARRAY[1..2] OF PT;
+  neg : ARRAY[-3..-1] OF INT := [3(4)];
+  dw : DWORD;
+END_VAR
+dw := WORD_TO_DWORD(w);
+wo := w OR -1;
+dwo := (dw XOR -1) AND (dw OR 16#1_0000_0000);
+CASE which OF
+  0: q := neg[-2] + neg[i] + neg[1 - 3];
+  1: ps[i] := qs[j];
+  2: neg[-1] := DINT_TO_INT(ps[-1].c[-1] + qs[2].c[i]);
+END_CASE;
+END_PROGRAM
+"""
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        {"which": 0, "i": -2, "j": 1, "w": 0x1234},
+        {"which": 2, "i": 1, "j": 1, "w": 0xFFFF},
+        {"which": 1, "i": 9, "j": 7, "w": 0},  # both sides out of range
+        {"which": 2, "i": 5, "j": 1, "w": 1},
+    ],
+)
+def test_negative_indices_literals_beyond_a_bit_string_and_a_structure_copy_agree(tmp_path, values):
+    """A negative literal index (the Python program once failed to load it);
+    WORD OR -1 (refused by matiec) stored as C's conversion stores it, 65535;
+    a structure copy with both sides out of range faults at the target, as
+    Python's copy evaluates it (the native program once faulted at the source)."""
+    native, python = pair([_write_program(tmp_path, EDGES)])
+    results = []
+    for b in (native, python):
+        b.write_inputs(values)
+        try:
+            b.scan()
+            results.append(repr(b.read_outputs()))
+        except ScanFault as exc:
+            results.append(str(exc))
+    assert results[0] == results[1]
+    assert same_instance(native, python), first_instance_difference(native, python)
+    if values["which"] == 1:
+        assert "array index 9 outside [-2..0]" in results[0]  # the target's
+    else:
+        out = native.read_outputs()
+        assert out["wo"] == 0xFFFF and 0 <= out["dwo"] < 2**32
+        if values["which"] == 0:
+            assert out["q"] == 12
+
+
+AGGREGATE_RESULTS = """
+TYPE PT : STRUCT a : INT; b : REAL; END_STRUCT; END_TYPE
+FUNCTION MakePt : PT
+VAR_INPUT x : INT; END_VAR
+VAR_OUTPUT big : BOOL; twice : PT; END_VAR
+MakePt.a := x;
+MakePt.b := INT_TO_REAL(x) * 0.5;
+twice.a := x * 2;
+big := x > 10;
+END_FUNCTION
+FUNCTION_BLOCK Gen
+VAR_INPUT x : INT; END_VAR
+VAR_OUTPUT o : PT; END_VAR
+o.a := o.a + x;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR k AT %IW0 : INT; q AT %QW0 : INT; q2 AT %QW1 : INT; q3 AT %QW2 : INT; f AT %QX0.0 : BOOL; END_VAR
+VAR pt, pt2, pt3 : PT; g : Gen; END_VAR
+q := pt.a;
+q2 := pt2.a;
+q3 := pt3.a;
+pt := MakePt(x := k, big => f, twice => pt3);
+g(x := k, o => pt2);
+END_PROGRAM
+"""
+
+
+def test_a_structure_from_a_call_result_or_output_is_stored_in_the_instance(tmp_path):
+    """pt := F(..., out => pt3) and fb(o => pt2): the Python program once
+    rebound the body's local of the structure, so the instance kept zeros and
+    the next scan read them; read before the store, the outputs show it."""
+    native, python = pair([_write_program(tmp_path, AGGREGATE_RESULTS)])
+    for k in range(1, 6):
+        for b in (native, python):
+            b.write_inputs({"k": k})
+            b.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    # the previous scan's values: MakePt(4), 2 * 4, and 1 + 2 + 3 + 4
+    assert python.read_outputs() == {"q": 4, "q2": 10, "q3": 8, "f": False}
+
+
+INITS_AND_LOOPS = """
+TYPE MODE : (M_A, M_B, M_C); END_TYPE
+TYPE PT : STRUCT a : INT := -3; m : MODE := M_C; t : TIME := T#1.5s; END_STRUCT; END_TYPE
+FUNCTION_BLOCK Holder
+VAR_INPUT go : BOOL; END_VAR
+VAR_OUTPUT n : INT := 42; END_VAR
+VAR p : PT := (a := 7); arr : ARRAY[0..3] OF PT; t : TON; w : WORD := 16#BEEF; tl : TIME := T#1d2h3m4s5ms; tn : TIME := T#-1.25ms; END_VAR
+VAR_TEMP tmp : INT; END_VAR
+tmp := tmp + 1;
+n := n + tmp;
+t(IN := go, PT := p.t);
+IF t.Q THEN arr[n MOD 4].a := arr[n MOD 4].a + 1; END_IF;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR go AT %IX0.0 : BOOL; k AT %IW1 : INT; stp AT %IW2 : INT; q AT %QW0 : INT; q2 AT %QW1 : INT; END_VAR
+VAR h : Holder; hs : ARRAY[1..2] OF Holder; i : INT; m : MODE := M_B; wd : WORD; END_VAR
+h(go := go);
+q := 0;
+IF stp <> 0 THEN
+  FOR i := k TO k + 10 BY stp DO q := q + i; IF q > 40 THEN EXIT; END_IF; END_FOR;
+END_IF;
+WHILE i < 20 DO i := i + 3; IF i = 14 THEN EXIT; END_IF; END_WHILE;
+REPEAT i := i - 1; UNTIL i < 5 END_REPEAT;
+q2 := i;
+wd := INT_TO_WORD(k);
+CASE wd OF
+  16#0..16#F: m := M_A;
+  16#FFFF: m := M_C;
+END_CASE;
+CASE m OF M_A: q2 := q2 + 100; M_C: q2 := q2 + 200; END_CASE;
+END_PROGRAM
+"""
+
+
+def test_initial_values_loops_and_a_timer_on_a_member_agree_scan_by_scan(tmp_path):
+    """Declared initial values (a structure's defaults, an FB member's
+    structure initialiser, enumerations, TIME with days and a negative one),
+    VAR_TEMP zero at every call, a FOR whose BY is an input (negative too) left
+    by EXIT, WHILE and REPEAT, CASE on a WORD with ranges, and a TON whose PT
+    is a structure's member, firing after 1.5 s of scans."""
+    native, python = pair([_write_program(tmp_path, INITS_AND_LOOPS)])
+    assert same_instance(native, python), first_instance_difference(native, python)
+    script = [(False, 0, 1), (True, 3, 2), (True, -1, -1), (True, 5, 0), (True, 15, 3)]
+    script += [(True, 1, 1)] * 1600
+    for k, (go, n, step) in enumerate(script):
+        for b in (native, python):
+            b.write_inputs({"go": go, "k": n, "stp": step})
+            b.scan()
+        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+        if k % 100 == 0:
+            assert same_instance(native, python), (k, first_instance_difference(native, python))
+    assert same_instance(native, python), first_instance_difference(native, python)
+    assert native.read("h.t.Q") is True  # the timer did fire
+
+
+FAULT_IN_A_BLOCK = """
+FUNCTION Fx : INT
+VAR_INPUT i : INT; END_VAR
+VAR_IN_OUT acc : INT; END_VAR
+VAR_OUTPUT o : INT; END_VAR
+VAR arr : ARRAY[1..3] OF INT; END_VAR
+acc := acc + 1;
+o := 7;
+arr[i] := 1;
+Fx := i;
+END_FUNCTION
+FUNCTION_BLOCK Fb
+VAR_INPUT i : INT; END_VAR
+VAR_IN_OUT c : INT; END_VAR
+VAR_OUTPUT o : INT; END_VAR
+VAR arr : ARRAY[1..3] OF INT; n : INT; END_VAR
+n := n + 1;
+c := c + 10;
+o := n;
+arr[i] := n;
+n := n + 100;
+END_FUNCTION_BLOCK
+PROGRAM P
+VAR i AT %IW0 : INT; r AT %ID1 : REAL; q AT %QW0 : INT; END_VAR
+VAR f : Fb; cnt : INT; acc : INT; oo : INT; res : INT; oo2 : INT; j : INT; tt : TIME; d : DINT; END_VAR
+tt := REAL_TO_TIME(r);
+d := TIME_TO_DINT(tt);
+cnt := cnt + 1;
+FOR j := 1 TO 5 DO
+  IF j = 3 THEN f(i := i, c := cnt, o => oo); END_IF;
+END_FOR;
+res := Fx(i := i, acc := acc, o => oo2);
+q := res + oo;
+END_PROGRAM
+"""
+
+
+def test_a_fault_inside_a_block_called_in_a_loop_leaves_the_same_instance(tmp_path):
+    """An index out of range in an FB's body, called from a FOR loop with a
+    scalar VAR_IN_OUT and an output binding: the member writes before the
+    fault stay, the loop variable stays at 3, the in-out and the output are
+    not copied back, on both programs; REAL_TO_TIME of NaN and 1e30 too."""
+    native, python = pair([_write_program(tmp_path, FAULT_IN_A_BLOCK)])
+    faults = 0
+    for i, r in [(1, 1.5), (2, float("nan")), (4, 1e30), (2, -2.75), (0, 0.0), (3, 3.0)]:
+        results = []
+        for b in (native, python):
+            b.write_inputs({"i": i, "r": r})
+            try:
+                b.scan()
+                results.append(repr(b.read_outputs()))
+            except ScanFault as exc:
+                results.append(str(exc))
+        assert results[0] == results[1], i
+        assert same_instance(native, python), (i, first_instance_difference(native, python))
+        faults += "array index" in results[0]
+    assert (
+        faults == 2 and native.read("j") == 6 and native.read("f.n") == 4 * 101 + 2
+    )  # a faulted call: +1 only
+
+
 def test_the_emitter_refuses_what_it_does_not_support_and_the_python_program_runs(tmp_path):
     wide = """
 PROGRAM P
@@ -549,3 +771,106 @@ def test_the_report_says_which_program_ran_and_both_loops_agree(capsys, tmp_path
     native_python_loop = _simulate_json(capsys, tmp_path, "--loop", "python")
     assert native_python_loop["program"] == "native"
     assert {k: native_python_loop[k] for k in same} == same
+
+
+# ---------------------------------------------------------------------------
+# Seeded random expressions: every elementary numeric type, conversions
+# between them, the standard functions, compared every scan
+
+_INTS = ("SINT", "INT", "DINT", "LINT", "USINT", "UINT", "UDINT")
+_BITS = ("BYTE", "WORD", "DWORD")
+_REALS = ("REAL", "LREAL")
+_TYPES = _INTS + _BITS + _REALS
+_SIZE = {"SINT": "B", "USINT": "B", "BYTE": "B", "INT": "W", "UINT": "W", "WORD": "W"}
+_SIZE.update({"DINT": "D", "UDINT": "D", "DWORD": "D", "REAL": "D", "LINT": "L", "LREAL": "L"})
+
+
+def _random_expression(rng, t: str, depth: int) -> str:
+    var = f"v{t}{rng.randrange(3)}"
+    if depth <= 0 or rng.random() < 0.25:
+        if rng.random() < 0.5:
+            return var
+        if t in _REALS:
+            return rng.choice(["1.5", "0.1", "3.0", "1.0E-7", "-2.25", f"{t}#0.3"])
+        if t in _BITS:
+            return rng.choice(["16#FF", "1", "3", "16#0F"])
+        return rng.choice(["1", "3", "7", "100", "-1", "-5", "127"])
+
+    def sub() -> str:
+        return _random_expression(rng, t, depth - 1)
+
+    if rng.random() < 0.15:
+        s = rng.choice([x for x in _TYPES if x != t])
+        return f"{s}_TO_{t}({_random_expression(rng, s, depth - 1)})"
+    if t in _BITS:
+        if rng.random() < 0.2:
+            return f"(NOT {var})"
+        return f"({sub()} {rng.choice(['AND', 'OR', 'XOR'])} {sub()})"
+    draw = rng.random()
+    if t in _REALS:
+        if draw < 0.1:
+            return f"SQRT({sub()})"
+        if draw < 0.2:
+            return f"ABS({sub()})"
+        if draw < 0.3:
+            return f"MAX({var}, {sub()})"
+        return f"({sub()} {rng.choice('+-*/')} {sub()})"
+    if draw < 0.08:
+        return f"LIMIT({var}, {sub()}, {sub()})"
+    if draw < 0.13:
+        return f"(-{sub()})"
+    op = rng.choice(["+", "-", "*", "/", "MOD", "+", "-", "*"])
+    if op in ("/", "MOD"):  # no division by zero: the faults are tested above
+        return f"({sub()} {op} {rng.choice(['3', '7', '-1', '-5', '2', f'MAX({var}, 1)'])})"
+    return f"({sub()} {op} {sub()})"
+
+
+def _random_program(seed: int) -> str:
+    import random  # noqa: PLC0415
+
+    rng = random.Random(seed)
+    located = "\n".join(f"  i{t} AT %I{_SIZE[t]}{n} : {t};" for n, t in enumerate(_TYPES))
+    local = "\n".join(f"  v{t}{i} : {t};" for t in _TYPES for i in range(3))
+    # every scan starts from the inputs (a REAL carried over would soon be inf or NaN)
+    body = [f"v{t}{i} := i{t};" for t in _TYPES for i in range(3)]
+    for _ in range(40):
+        t = rng.choice(_TYPES)
+        body.append(f"v{t}{rng.randrange(1, 3)} := {_random_expression(rng, t, 3)};")
+        if rng.random() < 0.2:
+            c = rng.choice(_INTS + _REALS)
+            a, b = _random_expression(rng, c, 2), _random_expression(rng, c, 2)
+            body.append(f"IF {a} > {b} THEN vINT2 := vINT2 + 1; END_IF;")
+    return (
+        f"PROGRAM P\nVAR\n{located}\nEND_VAR\nVAR\n{local}\nEND_VAR\n"
+        + "\n".join(body)
+        + "\nEND_PROGRAM\n"
+    )
+
+
+@pytest.mark.parametrize("seed", range(1, 7))
+def test_random_expressions_agree_scan_by_scan(tmp_path, seed):
+    """A breadth check (every type, conversion and standard function in random
+    nesting), not a proof of the subtle cases: it catches a wrong operator at
+    once, but not a missing float32 rounding of an intermediate nor the 32-bit
+    wrap of a promoted product (the per-construct tests above pin those)."""
+    import random  # noqa: PLC0415
+
+    from runner.backends.engine.values import ELEMENTARY, value_range  # noqa: PLC0415
+
+    native, python = pair([_write_program(tmp_path, _random_program(seed))])
+    rng = random.Random(seed * 7)
+    for k in range(40):
+        values = {}
+        for t in _TYPES:
+            if t in _REALS:
+                special = [0.0, 1.5, -3.25, 1e6, -1e-3, 65535.5]
+                values[f"i{t}"] = rng.choice([*special, *(rng.uniform(-1e3, 1e3),) * 4])
+            else:
+                lo, hi = value_range(ELEMENTARY[t])
+                small = rng.randint(max(lo, -3000), min(hi, 3000))
+                values[f"i{t}"] = rng.choice([lo, hi, 0, 1, lo + 1, rng.randint(lo, hi), small])
+        for b in (native, python):
+            b.write_inputs(values)
+            b.scan()
+        assert same_instance(native, python), (k, first_instance_difference(native, python))
+    assert native.scans == 40  # no scan faulted

@@ -58,6 +58,8 @@ from runner.backends.engine.values import (
     REAL_LITERAL,
     Elementary,
     duration_literal,
+    magnitude,
+    promoted_fits,
     wraps_each_operation,
 )
 from runner.backends.engine.values import f32 as _f32_const
@@ -511,7 +513,11 @@ class CCompiler:
             return CExpr(f"({left.code} {c} {right.code})", BOOL)
         t = self._common(node, left.type, right.type, op)
         c = {"AND": "&", "OR": "|", "XOR": "^"}[op]
-        return CExpr(f"((int64_t)({left.code}) {c} (int64_t)({right.code}))", t)
+        # as the Python compiler: an operand outside the type's range leaves it
+        clean = t is INT_LITERAL or all(
+            x.clean and (x.type is not INT_LITERAL or _literal_in(x, t)) for x in (left, right)
+        )
+        return CExpr(f"((int64_t)({left.code}) {c} (int64_t)({right.code}))", t, clean)
 
     def _compare(self, node, op, left: CExpr, right: CExpr) -> CExpr:
         t = self._common(node, left.type, right.type, op)
@@ -564,6 +570,10 @@ class CCompiler:
             return CExpr(text, t)
         if wraps_each_operation(t):
             return CExpr(f"(({c_type(t)}){text})", t)
+        if op in ("+", "-", "*") and not promoted_fits(
+            op, _magnitude(left, t), _magnitude(right, t)
+        ):
+            text = f"((int64_t)(int32_t){text})"  # computed in C's int: wraps at 32 bits
         unsigned = t.kind == "bits" or not t.signed
         positive = right.type is INT_LITERAL and op in ("/", "MOD")
         return CExpr(text, t, clean=bool(unsigned and positive and left.clean))
@@ -819,6 +829,16 @@ class CCompiler:
 
     def copy(self, dst: str, src: str, t: Type) -> None:
         """An array or structure copied (C struct assignment, memmove for arrays)."""
+        if has_effects(dst) and has_effects(src):
+            # the target's indices before the value, as Python's copy_into
+            # evaluates them (the opposite of a scalar's store)
+            d = self.temp()
+            self.line(f"{{ __auto_type {d} = &({dst});")
+            if isinstance(t, ArrayType):
+                self.line(f"  memmove({d}, &({src}), sizeof *{d}); }}")
+            else:
+                self.line(f"  *{d} = {src}; }}")
+            return
         if isinstance(t, ArrayType):
             self.line(f"memmove(&({dst}), &({src}), sizeof({dst}));")
         else:
@@ -1020,6 +1040,21 @@ class CCompiler:
         self.line("goto pk_return;" if self.in_function else "return;")
 
 
+def _magnitude(x: CExpr, t: Elementary) -> int | None:
+    """A bound of the magnitude of an integer operand of ``t`` (None: unknown)."""
+    if x.type is INT_LITERAL:
+        if x.code.startswith("INT64_C("):
+            return abs(int(x.code[len("INT64_C(") : -1]))
+        return None
+    return magnitude(t) if x.clean else None
+
+
+def _literal_in(x: CExpr, t: Elementary) -> bool:
+    """Whether an untyped literal is a value of ``t`` (a negative one is not written INT64_C)."""
+    m = _magnitude(x, t)
+    return m is not None and m <= magnitude(t)
+
+
 def has_effects(code: str) -> bool:
     """Whether C text may fault or call a FUNCTION (whose VAR_IN_OUT may write):
     where C leaves an order open, such operands are sequenced as Python evaluates them."""
@@ -1176,6 +1211,8 @@ class ModuleEmitter:
         assert pou.return_type is not None
         comp.line(f"{c_decl(pou.return_type, 'r_')};")
         comp.line("memset(&r_, 0, sizeof r_);")
+        if not is_scalar(pou.return_type):  # a structure's declared initial values
+            comp.init_into("r_", pou.return_type, None)
         for var in pou.vars.values():
             if var.section in ("input", "in_out"):
                 continue
