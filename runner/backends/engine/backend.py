@@ -27,7 +27,7 @@ from runner.backends.engine.module import (
     ModuleRecord,
     instantiate,
 )
-from runner.backends.engine.native import _CODES, EngineNativeScan, native_scan
+from runner.backends.engine.native import IMAGE_CODES, EngineNativeScan, native_scan
 from runner.backends.engine.runtime import ScanFault
 from runner.backends.engine.values import time_from_ns
 
@@ -208,12 +208,12 @@ class EngineBackend(PlcBackend):
         )
         out_points = [p for p in io.values() if p.direction == "output"]
         self._out_names = [p.name for p in out_points]
-        self._out_struct = struct.Struct("=" + "".join(_CODES[p.type] for p in out_points))
+        self._out_struct = struct.Struct("=" + "".join(IMAGE_CODES[p.type] for p in out_points))
         self._out_buffer = (ctypes.c_uint8 * max(1, self._out_struct.size)).from_address(
             self._native.outputs
         )
         self._in_structs = {
-            name: struct.Struct("=" + _CODES[p.type]) for name, p in self._in_points.items()
+            name: struct.Struct("=" + IMAGE_CODES[p.type]) for name, p in self._in_points.items()
         }
 
     def write_inputs(self, values: dict[str, Value]) -> None:
@@ -377,13 +377,13 @@ def image_signals(io: dict[str, IoPoint]) -> dict[str, tuple[bool, int, str]]:
     for p in io.values():
         if p.direction in offsets:
             signals[p.name] = (p.direction == "input", offsets[p.direction], p.type)
-            offsets[p.direction] += struct.calcsize("=" + _CODES[p.type])
+            offsets[p.direction] += struct.calcsize("=" + IMAGE_CODES[p.type])
     return signals
 
 
 def _image_size(io: dict[str, IoPoint], direction: str) -> int:
     return sum(
-        struct.calcsize("=" + _CODES[p.type]) for p in io.values() if p.direction == direction
+        struct.calcsize("=" + IMAGE_CODES[p.type]) for p in io.values() if p.direction == direction
     )
 
 

@@ -39,6 +39,7 @@ from blark import transform as tf
 
 from codegen.errors import PickarmError
 from codegen.st.format import GeneratedTables
+from runner.backends.engine import native
 from runner.backends.engine.declarations import Declarations, upper_key
 from runner.backends.engine.expressions import ExpressionCompiler
 from runner.backends.engine.module import IoPoint
@@ -85,22 +86,10 @@ C_TYPES = {
     "TIME": "pk_time",
 }
 
-#: struct codes of the located variables in the images (runner.backends.engine.native)
-IMAGE_CODES = {
-    "BOOL": "?",
-    "SINT": "b",
-    "USINT": "B",
-    "BYTE": "B",
-    "INT": "h",
-    "UINT": "H",
-    "WORD": "H",
-    "DINT": "i",
-    "UDINT": "I",
-    "DWORD": "I",
-    "LINT": "q",
-    "REAL": "f",
-    "LREAL": "d",
-}
+#: struct codes of the located variables the C program's images hold: the
+#: engine's images (runner.backends.engine.native) but the 64-bit unsigned
+#: types, which the emitter does not write
+IMAGE_CODES = {t: c for t, c in native.IMAGE_CODES.items() if t not in ("ULINT", "LWORD")}
 
 #: The native FBs the emitter writes out, as C statements on ``{s}`` (a pointer);
 #: the same statements as stdlib.py's Python bodies.

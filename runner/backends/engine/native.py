@@ -29,7 +29,7 @@ from runner.backends.engine.module import IoPoint
 from runner.backends.engine.values import NS
 
 #: struct codes of the IEC types a located variable may have in an image.
-_CODES = {
+IMAGE_CODES = {
     "BOOL": "?",
     "SINT": "b",
     "USINT": "B",
@@ -73,12 +73,12 @@ class _Images:
         self.inputs = [p for p in io.values() if p.direction == "input"]
         self.outputs = [p for p in io.values() if p.direction == "output"]
         for p in self.inputs + self.outputs:
-            if p.type not in _CODES:
+            if p.type not in IMAGE_CODES:
                 raise PickarmError(
                     f"the C scan loop takes no located {p.type} ({p.name} {p.address})"
                 )
-        self.in_struct = struct.Struct("=" + "".join(_CODES[p.type] for p in self.inputs))
-        self.out_struct = struct.Struct("=" + "".join(_CODES[p.type] for p in self.outputs))
+        self.in_struct = struct.Struct("=" + "".join(IMAGE_CODES[p.type] for p in self.inputs))
+        self.out_struct = struct.Struct("=" + "".join(IMAGE_CODES[p.type] for p in self.outputs))
         # at least one byte each: C is given a valid address either way
         self.in_image = (ctypes.c_uint8 * max(1, self.in_struct.size))()
         self.out_image = (ctypes.c_uint8 * max(1, self.out_struct.size))()
@@ -87,7 +87,7 @@ class _Images:
             offset = 0
             for p in points:
                 self.signals[p.name] = (is_input, offset, p.type)
-                offset += struct.calcsize("=" + _CODES[p.type])
+                offset += struct.calcsize("=" + IMAGE_CODES[p.type])
 
 
 def _targets(points: list[IoPoint]) -> str:
