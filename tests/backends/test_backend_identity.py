@@ -155,16 +155,23 @@ def _engine(engine_class, program: str):
     return engine
 
 
+def _loaded_pair(matiec, cache, engine_class, program, sources):
+    """matiec and the engine (its ``program``: native or Python) loaded with
+    ``sources`` at SCAN_S; the engine runs the program asked for."""
+    compiled = MatiecBackend(matiec, cache=cache)
+    compiled.load(sources, SCAN_S)
+    engine = _engine(engine_class, program)
+    engine.load(sources, SCAN_S)
+    assert engine.program_kind == program
+    return compiled, engine
+
+
 @pytest.mark.parametrize("program", PROGRAMS)
 @pytest.mark.parametrize("seed", [1, 2])
 @pytest.mark.slow
 def test_fixture_program_identical(matiec, engine_class, cache, seed, program):
     inputs = random_inputs(seed, 3000)
-    compiled = MatiecBackend(matiec, cache=cache)
-    compiled.load(FIXTURE_SOURCES, SCAN_S)
-    engine = _engine(engine_class, program)
-    engine.load(FIXTURE_SOURCES, SCAN_S)
-    assert engine.program_kind == program
+    compiled, engine = _loaded_pair(matiec, cache, engine_class, program, FIXTURE_SOURCES)
     assert (
         first_difference(-1, compiled.read_outputs(), engine.read_outputs(), output_types(compiled))
         is None
@@ -190,11 +197,7 @@ def test_semantics_program_identical(matiec, engine_class, cache, program):
             }
         )
     sources = [FIXTURES / "matiec_semantics.st"]
-    compiled = MatiecBackend(matiec, cache=cache)
-    compiled.load(sources, SCAN_S)
-    engine = _engine(engine_class, program)
-    engine.load(sources, SCAN_S)
-    assert engine.program_kind == program
+    compiled, engine = _loaded_pair(matiec, cache, engine_class, program, sources)
     reference = replay(compiled, inputs)
     assert {o["Fe"] for o in reference} == {False, True}
     assert len({o["Tms"] for o in reference}) > 1  # TP's elapsed time moved
@@ -216,11 +219,7 @@ def test_structures_enumerations_and_var_temp_identical(matiec, engine_class, ca
         count = 0 if draw < 0.02 else 70000 if draw < 0.025 else count + rng.randint(0, 4)
         inputs.append({"Go": go, "Rev": rev, "FbBusy": rng.random() < 0.5, "Count": count})
     sources = [FIXTURES / "matiec_structs.st"]
-    compiled = MatiecBackend(matiec, cache=cache)
-    compiled.load(sources, SCAN_S)
-    engine = _engine(engine_class, program)
-    engine.load(sources, SCAN_S)
-    assert engine.program_kind == program
+    compiled, engine = _loaded_pair(matiec, cache, engine_class, program, sources)
     reference = replay(compiled, inputs)
     assert {o["Code"] for o in reference} == {0, 10, 20, 90}  # every state
     # what a call left in its VAR_TEMP is gone at the next, in the FBs and the PROGRAM
@@ -269,11 +268,7 @@ def test_integers_promoted_to_c_int_identical(matiec, engine_class, cache, progr
     source.write_text(UNSIGNED_DIVISION, encoding="utf-8")
     values = (0, 1, 3, 4, 5, 6, 7, 8, 9, 10, 300, 2000, -2000, -1, 32767, -32768, 20000)
     inputs = [{"U": u} for u in values]
-    compiled = MatiecBackend(matiec, cache=cache)
-    compiled.load([source], SCAN_S)
-    engine = _engine(engine_class, program)
-    engine.load([source], SCAN_S)
-    assert engine.program_kind == program
+    compiled, engine = _loaded_pair(matiec, cache, engine_class, program, [source])
     reference = replay(compiled, inputs)
     assert reference[3]["Quo8"] == 255 and reference[2]["Rem"] == 65534  # C's truncation
     assert reference[11]["Cube"] == -110  # (8e9 wrapped at 32 bits) / 1000, wrapped to INT
@@ -310,11 +305,7 @@ def test_a_function_result_of_a_structure_starts_at_its_initial_values_identical
     source = tmp_path / "result.st"
     source.write_text(STRUCTURE_RESULT, encoding="utf-8")
     inputs = [{"K": k} for k in (1, 5, -7, 32767)]
-    compiled = MatiecBackend(matiec, cache=cache)
-    compiled.load([source], SCAN_S)
-    engine = _engine(engine_class, program)
-    engine.load([source], SCAN_S)
-    assert engine.program_kind == program
+    compiled, engine = _loaded_pair(matiec, cache, engine_class, program, [source])
     reference = replay(compiled, inputs)
     assert reference[0] == {"QA": -2, "QB": 9, "QN": 70009}
     assert_identical(reference, replay(engine, inputs), inputs, output_types(compiled))

@@ -289,16 +289,22 @@ def _write_program(tmp_path: Path, text: str, name: str = "p.st") -> Path:
     return path
 
 
+def _scan_both(native, python, values, k) -> None:
+    """One scan of both programs on ``values``: the same outputs and the same
+    instance after it (``k`` names the scan in a failure)."""
+    native.write_inputs(values)
+    python.write_inputs(values)
+    native.scan()
+    python.scan()
+    assert repr(native.read_outputs()) == repr(python.read_outputs()), k
+    assert same_instance(native, python), (k, first_instance_difference(native, python))
+
+
 def test_constructs_agree_scan_by_scan(tmp_path):
     native, python = pair([_write_program(tmp_path, CONSTRUCTS)])
     for k in range(400):
         values = _inputs(k)
-        native.write_inputs(values)
-        python.write_inputs(values)
-        native.scan()
-        python.scan()
-        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
-        assert same_instance(native, python), (k, first_instance_difference(native, python))
+        _scan_both(native, python, values, k)
     # the program did wrap and round: the values are not trivial
     assert native.read("ud") != 0 and native.read("lint_v") != 0
     assert isinstance(native.read("f"), float) and native.read("f") != 0.0
@@ -346,12 +352,7 @@ def test_time_and_the_timers_agree_scan_by_scan(tmp_path):
     for k in range(300):
         n = (k * 7919) % 20000 - 10000
         values = {"go": (k // 11) % 3 != 0, "k": n if n != 99 else 98}
-        native.write_inputs(values)
-        python.write_inputs(values)
-        native.scan()
-        python.scan()
-        assert repr(native.read_outputs()) == repr(python.read_outputs()), k
-        assert same_instance(native, python), (k, first_instance_difference(native, python))
+        _scan_both(native, python, values, k)
     assert isinstance(native.read("t2"), tuple) and native.read("t2") == python.read("t2")
     errors = []
     for b in (native, python):  # TIME / 0: Python's ZeroDivisionError, at the statement's line
